@@ -1,0 +1,17 @@
+//! Pomona: two UR5 arms harvest apples cooperatively, after Sarabu, Ahlin and Hu,
+//! *Graph-Based Cooperative Robot Path Planning in Agricultural Environments*.
+//!
+//! `scene`, `metrics` and `rng` are pure (no Bevy). `app::SimPlugin` is the headless simulation
+//! core; `viewer::ViewerPlugin` (feature `viewer`) adds drawing and input on top of it.
+
+pub mod app;
+pub mod metrics;
+pub mod rng;
+pub mod scene;
+#[cfg(feature = "viewer")]
+pub mod viewer;
+pub mod world;
+
+pub use app::SimPlugin;
+#[cfg(feature = "viewer")]
+pub use viewer::ViewerPlugin;

@@ -1,0 +1,234 @@
+//! `pomona`: the command line. Library errors become one-line messages here; bad input exits 2.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use clap::{Parser, Subcommand};
+use pomona::app::{RunOptions, Strategy, run_episode};
+use pomona::scene::{LoadedScene, SceneError, default_assets_dir, load_scene};
+
+/// Two UR5 arms harvest apples from a tree, cooperating through a graph of apples and clear paths
+/// (Sarabu, Ahlin, Hu: Graph-Based Cooperative Robot Path Planning in Agricultural Environments).
+#[derive(Parser, Debug)]
+#[command(name = "pomona", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+/// Options shared by the commands that simulate an episode.
+#[derive(clap::Args, Debug, Clone)]
+struct EpisodeArgs {
+    /// Seed of the run's random number generator (default: the scene's `simulation.seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// How G reaches apples.
+    #[arg(long, value_enum, default_value = "hpirc")]
+    strategy: Strategy,
+    /// End the episode after this many simulated seconds (default: the scene's `max_sim_time_s`).
+    #[arg(long, value_name = "SECONDS")]
+    max_sim_time: Option<f64>,
+}
+
+impl EpisodeArgs {
+    fn options(&self) -> RunOptions {
+        RunOptions { seed: self.seed, strategy: Some(self.strategy), max_sim_time_s: self.max_sim_time }
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Open the interactive viewer on a scene (the default command).
+    View {
+        /// Scene file.
+        #[arg(default_value = "scenes/lab.ron")]
+        scene: PathBuf,
+        /// Render N frames, save the window as this PNG, and exit.
+        #[arg(long, value_name = "PATH")]
+        screenshot: Option<PathBuf>,
+        /// Frames to render before the screenshot.
+        #[arg(long, default_value_t = 60, value_name = "N")]
+        frames: u32,
+        /// Window size in pixels.
+        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
+        size: (u32, u32),
+        #[command(flatten)]
+        episode: EpisodeArgs,
+    },
+    /// Run one harvest episode and report it.
+    Run {
+        /// Scene file.
+        scene: PathBuf,
+        /// Run without a window (the viewer is used otherwise).
+        #[arg(long)]
+        headless: bool,
+        /// Print the report as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Record the episode to this file for `pomona replay`.
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
+        #[command(flatten)]
+        episode: EpisodeArgs,
+    },
+    /// Edit a scene interactively.
+    Edit {
+        /// Scene file.
+        scene: PathBuf,
+    },
+    /// Play a recording in the viewer, or re-simulate and check it with --verify.
+    Replay {
+        /// Recording file.
+        file: PathBuf,
+        /// Re-simulate headless and compare tick by tick.
+        #[arg(long)]
+        verify: bool,
+    },
+    /// Run many seeded episodes in parallel and write results.csv, summary.json and plots.
+    Bench,
+    /// Render one RGB-D frame from an arm's camera and write it with its detections.
+    Sense {
+        /// Scene file.
+        scene: PathBuf,
+        /// Which arm's camera.
+        #[arg(long, value_parser = ["grasp", "search"])]
+        arm: String,
+        /// Joint angles (radians), comma separated.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        joints: Option<Vec<f64>>,
+        /// Sensor noise.
+        #[arg(long, value_parser = ["on", "off"])]
+        noise: Option<String>,
+        /// Render the frame N times and print the time per frame.
+        #[arg(long, default_value_t = 1)]
+        repeat: u32,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH such as 1280x800, got {s:?}"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|n| (16..=8192).contains(n));
+    match (parse(w), parse(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!("width and height must be whole numbers from 16 to 8192, got {s:?}")),
+    }
+}
+
+/// A failure to report on one line, with the exit status that goes with it.
+struct Failure {
+    message: String,
+    status: u8,
+}
+
+impl From<SceneError> for Failure {
+    fn from(e: SceneError) -> Self {
+        Failure { message: e.to_string(), status: 2 }
+    }
+}
+
+fn not_yet(what: &str) -> Failure {
+    Failure { message: format!("pomona {what}: not yet available in this build"), status: 2 }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let command = cli.command.unwrap_or(Command::View {
+        scene: PathBuf::from("scenes/lab.ron"),
+        screenshot: None,
+        frames: 60,
+        size: (1280, 800),
+        episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, max_sim_time: None },
+    });
+    match execute(command) {
+        Ok(code) => code,
+        Err(failure) => {
+            eprintln!("error: {}", failure.message);
+            ExitCode::from(failure.status)
+        }
+    }
+}
+
+fn load(path: &Path) -> Result<Arc<LoadedScene>, Failure> {
+    Ok(Arc::new(load_scene(path, &default_assets_dir())?))
+}
+
+fn execute(command: Command) -> Result<ExitCode, Failure> {
+    match command {
+        Command::View { scene, screenshot, frames, size, episode } => {
+            let scene = load(&scene)?;
+            let view = ViewRequest { screenshot, frames, size };
+            open_viewer(scene, episode.options(), view)
+        }
+        Command::Run { scene, headless, json, record, episode } => {
+            if record.is_some() {
+                return Err(not_yet("run --record"));
+            }
+            let scene = load(&scene)?;
+            if !headless {
+                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800) };
+                return open_viewer(scene, episode.options(), view);
+            }
+            run_headless(scene, episode.options(), json)
+        }
+        Command::Edit { .. } => Err(not_yet("edit")),
+        Command::Replay { .. } => Err(not_yet("replay")),
+        Command::Bench => Err(not_yet("bench")),
+        Command::Sense { .. } => Err(not_yet("sense")),
+    }
+}
+
+fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool) -> Result<ExitCode, Failure> {
+    let show_progress = std::io::stderr().is_terminal();
+    let report = run_episode(scene, options, |fraction| {
+        if show_progress {
+            let filled = (fraction.clamp(0.0, 1.0) * 30.0) as usize;
+            eprint!("\r[{}{}] {:>3.0}%", "#".repeat(filled), ".".repeat(30 - filled), fraction * 100.0);
+            let _ = std::io::stderr().flush();
+        }
+    });
+    if show_progress {
+        eprintln!();
+    }
+    if json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| Failure { message: e.to_string(), status: 1 })?;
+        println!("{text}");
+    } else {
+        println!("{report}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What the viewer is asked to show.
+struct ViewRequest {
+    screenshot: Option<PathBuf>,
+    frames: u32,
+    size: (u32, u32),
+}
+
+#[cfg(feature = "viewer")]
+fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) -> Result<ExitCode, Failure> {
+    use pomona::viewer::{ViewOptions, display_problem, run_viewer};
+    if let Some(problem) = display_problem() {
+        if view.screenshot.is_some() {
+            return Err(Failure { message: format!("cannot take a screenshot: {problem}"), status: 1 });
+        }
+        eprintln!("no window: {problem}; running the episode headless instead");
+        return run_headless(scene, options, false);
+    }
+    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size });
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+#[cfg(not(feature = "viewer"))]
+fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) -> Result<ExitCode, Failure> {
+    if view.screenshot.is_some() {
+        return Err(Failure { message: "this build has no viewer (built without the `viewer` feature)".into(), status: 2 });
+    }
+    eprintln!("no window: this build has no viewer (built without the `viewer` feature); running the episode headless instead");
+    run_headless(scene, options, false)
+}

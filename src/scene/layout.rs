@@ -1,0 +1,149 @@
+//! The world a scene describes, as a flat list of primitive parts with world poses and materials.
+//!
+//! The world plugin spawns these as Rapier colliders, the viewer draws them, and the cameras (later)
+//! ray-cast against the same primitives, so all three agree on the geometry by construction.
+
+use glam::{DQuat, DVec3};
+
+use super::Material;
+use super::spec::{BinSpec, SceneSpec};
+use super::tree::SceneGeometry;
+
+/// A primitive shape in its own frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Primitive {
+    Sphere { radius: f64 },
+    /// Capsule along the local Z axis: segment from −`half_length` to +`half_length`, swept by `radius`.
+    Capsule { half_length: f64, radius: f64 },
+    Cuboid { half_extents: DVec3 },
+}
+
+/// A rigid pose in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub translation: DVec3,
+    pub rotation: DQuat,
+}
+
+impl Pose {
+    pub fn from_translation(translation: DVec3) -> Self {
+        Self { translation, rotation: DQuat::IDENTITY }
+    }
+}
+
+/// What a part is, with its index in the scene's lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum PartKind {
+    Ground,
+    Branch(usize),
+    Leaf(usize),
+    Apple(usize),
+    BinWall(usize),
+    /// The stand under arm `i` of the scene's `arms` list.
+    Pedestal(usize),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    pub kind: PartKind,
+    pub primitive: Primitive,
+    pub pose: Pose,
+    pub material: Material,
+}
+
+/// Leaves are plates this thick, metres.
+pub const LEAF_THICKNESS: f64 = 0.002;
+/// Leaves are this much narrower than long.
+pub const LEAF_ASPECT: f64 = 0.6;
+/// Arms standing above the ground stand on a square pedestal this wide (half width), metres.
+pub const PEDESTAL_HALF_WIDTH: f64 = 0.1;
+/// Bin walls are this thick, metres.
+pub const BIN_WALL: f64 = 0.01;
+
+/// A capsule from `a` to `b` as a primitive and a pose.
+pub fn capsule_between(a: DVec3, b: DVec3, radius: f64) -> (Primitive, Pose) {
+    let axis = b - a;
+    let rotation = if axis.length_squared() > 1e-18 {
+        DQuat::from_rotation_arc(DVec3::Z, axis.normalize())
+    } else {
+        DQuat::IDENTITY
+    };
+    (Primitive::Capsule { half_length: axis.length() / 2.0, radius }, Pose { translation: (a + b) / 2.0, rotation })
+}
+
+/// Every part of the scene but the arms themselves: ground, branches, leaves, apples, bin, pedestals.
+pub fn world_parts(spec: &SceneSpec, geometry: &SceneGeometry) -> Vec<Part> {
+    let mut parts = vec![Part {
+        kind: PartKind::Ground,
+        primitive: Primitive::Cuboid { half_extents: DVec3::new(6.0, 6.0, 0.01) },
+        pose: Pose::from_translation(DVec3::new(0.0, 0.0, -0.01)),
+        material: Material::Ground,
+    }];
+    for (i, b) in geometry.branches.iter().enumerate() {
+        let (primitive, pose) = capsule_between(b.a, b.b, b.radius);
+        parts.push(Part { kind: PartKind::Branch(i), primitive, pose, material: Material::Bark });
+    }
+    for (i, leaf) in geometry.leaves.iter().enumerate() {
+        let rotation = DQuat::from_rotation_arc(DVec3::Z, leaf.normal.normalize());
+        let half = DVec3::new(leaf.size / 2.0, leaf.size * LEAF_ASPECT / 2.0, LEAF_THICKNESS / 2.0);
+        parts.push(Part {
+            kind: PartKind::Leaf(i),
+            primitive: Primitive::Cuboid { half_extents: half },
+            pose: Pose { translation: leaf.center, rotation },
+            material: Material::Leaf,
+        });
+    }
+    for (i, apple) in geometry.apples.iter().enumerate() {
+        parts.push(Part {
+            kind: PartKind::Apple(i),
+            primitive: Primitive::Sphere { radius: apple.radius },
+            pose: Pose::from_translation(apple.position),
+            material: Material::Apple,
+        });
+    }
+    for (i, (primitive, pose)) in bin_walls(&spec.bin).into_iter().enumerate() {
+        parts.push(Part { kind: PartKind::BinWall(i), primitive, pose, material: Material::Bin });
+    }
+    for (i, arm) in spec.arms.iter().enumerate() {
+        let base = arm.base.position;
+        if base.z > 0.01 {
+            parts.push(Part {
+                kind: PartKind::Pedestal(i),
+                primitive: Primitive::Cuboid { half_extents: DVec3::new(PEDESTAL_HALF_WIDTH, PEDESTAL_HALF_WIDTH, base.z / 2.0) },
+                pose: Pose::from_translation(DVec3::new(base.x, base.y, base.z / 2.0)),
+                material: Material::Arm,
+            });
+        }
+    }
+    parts
+}
+
+/// The bin's floor and four walls.
+fn bin_walls(bin: &BinSpec) -> Vec<(Primitive, Pose)> {
+    let he = bin.half_extents;
+    let t = BIN_WALL / 2.0;
+    let c = bin.position;
+    let cuboid = |half: DVec3, at: DVec3| (Primitive::Cuboid { half_extents: half }, Pose::from_translation(at));
+    vec![
+        cuboid(DVec3::new(he.x + BIN_WALL, he.y + BIN_WALL, t), c + DVec3::new(0.0, 0.0, t)),
+        cuboid(DVec3::new(t, he.y + BIN_WALL, he.z), c + DVec3::new(he.x + t, 0.0, he.z)),
+        cuboid(DVec3::new(t, he.y + BIN_WALL, he.z), c + DVec3::new(-he.x - t, 0.0, he.z)),
+        cuboid(DVec3::new(he.x, t, he.z), c + DVec3::new(0.0, he.y + t, he.z)),
+        cuboid(DVec3::new(he.x, t, he.z), c + DVec3::new(0.0, -he.y - t, he.z)),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn capsule_between_points_spans_them() {
+        let (a, b) = (DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.0, 2.6, 3.8));
+        let (prim, pose) = capsule_between(a, b, 0.05);
+        let Primitive::Capsule { half_length, .. } = prim else { panic!("not a capsule") };
+        let tip = pose.translation + pose.rotation * DVec3::Z * half_length;
+        assert!((tip - b).length() < 1e-12);
+        assert!((half_length - 0.5).abs() < 1e-12);
+    }
+}

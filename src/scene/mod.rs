@@ -1,0 +1,103 @@
+//! Scene files: the data model, loading with precise errors, validation, and the tree generator.
+//! Pure: no Bevy.
+
+pub mod layout;
+mod locate;
+mod material;
+mod spec;
+pub mod tree;
+mod validate;
+
+pub use locate::{PathSeg, TextPos, locate, path_to_string};
+pub use material::Material;
+pub use spec::*;
+pub use tree::SceneGeometry;
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can be wrong with a scene file. Each message names the file, and where RON or
+/// the locator can tell, the line and column.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read the scene file: {source}")]
+    Io { file: String, source: std::io::Error },
+    #[error("{file}:{line}:{col}: {message}")]
+    Syntax { file: String, line: usize, col: usize, message: String },
+    #[error("{}{}: {field}: {message}", .file, .pos.map(|p| format!(":{}:{}", p.line, p.col)).unwrap_or_default())]
+    Invalid { file: String, pos: Option<TextPos>, field: String, message: String },
+}
+
+impl SceneError {
+    /// The field path of a semantic error (`apples[1].radius`), for tests and tools.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            SceneError::Invalid { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+/// A scene that parsed and validated, with its generated geometry.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The file it came from, as given.
+    pub path: PathBuf,
+    pub spec: SceneSpec,
+    /// Branches, leaves and apples, generated or copied from the file.
+    pub geometry: SceneGeometry,
+    /// The `assets/` folder URDF paths are resolved against.
+    pub assets_dir: PathBuf,
+}
+
+/// The RON dialect scene files are read in: `Some(..)` may be left out, and so may the inner
+/// brackets of an enum variant that wraps a struct (`Procedural(count: 20)`).
+fn ron_options() -> ron::Options {
+    ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+}
+
+/// Parses scene text without validating it.
+pub fn parse_scene(text: &str, file: &str) -> Result<SceneSpec, SceneError> {
+    ron_options().from_str(text).map_err(|e| SceneError::Syntax {
+        file: file.to_owned(),
+        line: e.span.start.line,
+        col: e.span.start.col,
+        message: e.code.to_string(),
+    })
+}
+
+/// Writes a scene as RON text that `parse_scene` reads back to the same value.
+pub fn scene_to_ron(spec: &SceneSpec) -> String {
+    let config = ron::ser::PrettyConfig::new().struct_names(false);
+    ron_options().to_string_pretty(spec, config).expect("a SceneSpec always serialises")
+}
+
+/// Reads, parses and validates a scene file, and generates its geometry.
+pub fn load_scene(path: &Path, assets_dir: &Path) -> Result<LoadedScene, SceneError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: file.clone(), source })?;
+    load_scene_str(&text, &file, assets_dir).map(|mut scene| {
+        scene.path = path.to_owned();
+        scene
+    })
+}
+
+/// As `load_scene`, for text already in memory; `file` names it in errors.
+pub fn load_scene_str(text: &str, file: &str, assets_dir: &Path) -> Result<LoadedScene, SceneError> {
+    let spec = parse_scene(text, file)?;
+    let geometry = validate::validate(&spec, assets_dir).map_err(|issue| SceneError::Invalid {
+        file: file.to_owned(),
+        pos: locate(text, &issue.path),
+        field: path_to_string(&issue.path),
+        message: issue.message,
+    })?;
+    Ok(LoadedScene { path: PathBuf::from(file), spec, geometry, assets_dir: assets_dir.to_owned() })
+}
+
+/// The `assets/` folder: `$POMONA_ASSETS` if set, else the one next to the crate's manifest.
+pub fn default_assets_dir() -> PathBuf {
+    std::env::var_os("POMONA_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets"))
+}

@@ -1,0 +1,322 @@
+//! The scene file's data model, as written in `scenes/*.ron`.
+//!
+//! Every field is documented here and in the README's scene reference; fields with a
+//! `#[serde(default)]` may be left out. Units: metres, radians, seconds; world frame Z up.
+//! The only exceptions carry their unit in the name (`hfov_deg`, `vfov_deg`).
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// A whole scene: simulation settings, two arms, a tree, apples, a bin and the HPIRC parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// Human-readable name, shown in the viewer and in reports.
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+    /// Exactly one `Grasp` and one `Search` arm.
+    pub arms: Vec<ArmSpec>,
+    pub tree: TreeSpec,
+    pub apples: ApplesSpec,
+    #[serde(default)]
+    pub bin: BinSpec,
+    #[serde(default)]
+    pub hpirc: HpircSpec,
+}
+
+/// How the simulation is stepped.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSpec {
+    /// Fixed timestep of simulated time, seconds (default 1/60).
+    pub timestep_s: f64,
+    /// Seed of the run's one RNG (`SimRng`); `--seed` overrides it.
+    pub seed: u64,
+    /// An episode ends after this much simulated time at the latest (default 300 s).
+    pub max_sim_time_s: f64,
+    /// Gravity along world −Z, m/s² (default 9.81).
+    pub gravity: f64,
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self { timestep_s: 1.0 / 60.0, seed: 0, max_sim_time_s: 300.0, gravity: 9.81 }
+    }
+}
+
+/// Which job an arm does (the paper's G and S).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum ArmRole {
+    /// G: carries the gripper, picks apples, builds red and green nodes.
+    Grasp,
+    /// S: finds apples hidden from G (blue nodes) and plans clear paths to them (HPIRC).
+    Search,
+}
+
+impl ArmRole {
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmRole::Grasp => "grasp",
+            ArmRole::Search => "search",
+        }
+    }
+}
+
+/// One robot arm.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmSpec {
+    pub role: ArmRole,
+    /// Pose of the arm's base frame (the URDF's root link) in the world.
+    pub base: BasePose,
+    /// URDF file, relative to the `assets/` folder (default `urdf/ur5.urdf`).
+    #[serde(default = "default_urdf")]
+    pub urdf: String,
+    /// Joint angles at the start, radians, one per actuated joint of the URDF.
+    #[serde(default)]
+    pub initial_joints: Vec<f64>,
+    /// The eye-in-hand RGB-D camera.
+    #[serde(default)]
+    pub camera: CameraSpec,
+}
+
+fn default_urdf() -> String {
+    "urdf/ur5.urdf".to_owned()
+}
+
+/// A base pose: position plus a rotation about world Z.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BasePose {
+    /// Origin of the base frame, world metres.
+    pub position: DVec3,
+    /// Rotation about world Z, radians (default 0).
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+/// Eye-in-hand RGB-D camera: where it sits on the camera link and its intrinsics.
+/// Defaults are the RealSense D435's depth stream (87° × 58°, 640 × 480, 0.1–10 m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSpec {
+    /// Offset of the optical centre from the camera link origin, in the link frame, metres.
+    pub mount_translation: DVec3,
+    /// Roll, pitch, yaw of the optical frame relative to the camera link, radians.
+    pub mount_rpy: DVec3,
+    pub width: u32,
+    pub height: u32,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// Vertical field of view, degrees.
+    pub vfov_deg: f64,
+    /// Nearest depth returned, metres; closer surfaces read 0 (no return).
+    pub min_range_m: f64,
+    /// Farthest depth returned, metres.
+    pub max_range_m: f64,
+    /// Depth, dropout and colour noise (seeded). Tests that need exact pixels turn it off.
+    pub noise: bool,
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self {
+            mount_translation: DVec3::ZERO,
+            mount_rpy: DVec3::ZERO,
+            width: 640,
+            height: 480,
+            hfov_deg: 87.0,
+            vfov_deg: 58.0,
+            min_range_m: 0.1,
+            max_range_m: 10.0,
+            noise: true,
+        }
+    }
+}
+
+/// The tree: generated from parameters, or listed branch by branch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TreeSpec {
+    Procedural(TreeParams),
+    Explicit(ExplicitTree),
+}
+
+/// Parameters of the procedural tree generator (see `scene::tree`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TreeParams {
+    /// Where the trunk meets the ground, world metres.
+    pub base: DVec3,
+    /// Overall height from the base to the top of the crown, metres.
+    pub height: f64,
+    /// Extent of the crown along world X (the row direction), metres.
+    pub crown_width: f64,
+    /// Extent of the crown along world Y (towards and away from the arms), metres.
+    pub crown_depth: f64,
+    /// Radius of the trunk at its base, metres.
+    pub trunk_radius: f64,
+    /// Levels of branching below each scaffold branch (1 = scaffolds only).
+    pub branching_depth: u32,
+    /// Leaves per metre of outer (twig-level) branch.
+    pub leaf_density: f64,
+    /// Edge length of one leaf, metres.
+    pub leaf_size: f64,
+    /// Seed of this tree's shape, independent of the run's seed.
+    pub seed: u64,
+}
+
+impl Default for TreeParams {
+    fn default() -> Self {
+        Self {
+            base: DVec3::new(0.6, 0.75, 0.0),
+            height: 2.2,
+            crown_width: 1.6,
+            crown_depth: 0.9,
+            trunk_radius: 0.06,
+            branching_depth: 3,
+            leaf_density: 40.0,
+            leaf_size: 0.06,
+            seed: 1,
+        }
+    }
+}
+
+/// A hand-made tree.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplicitTree {
+    pub branches: Vec<BranchSpec>,
+    #[serde(default)]
+    pub leaves: Vec<LeafSpec>,
+}
+
+/// A branch segment: a capsule from `a` to `b`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BranchSpec {
+    pub a: DVec3,
+    pub b: DVec3,
+    pub radius: f64,
+}
+
+/// A leaf: a thin square plate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeafSpec {
+    pub center: DVec3,
+    /// Normal of the leaf's blade (need not be unit length).
+    pub normal: DVec3,
+    /// Edge length, metres.
+    pub size: f64,
+}
+
+/// The apples: listed one by one, or hung procedurally on the tree's branches.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ApplesSpec {
+    Explicit(Vec<AppleSpec>),
+    Procedural(ProceduralApples),
+}
+
+/// One hand-placed apple.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AppleSpec {
+    /// Optional label, as in the paper's figures ("A", "B", ...).
+    #[serde(default)]
+    pub label: Option<String>,
+    /// Centre of the apple, world metres.
+    pub position: DVec3,
+    /// Radius, metres.
+    pub radius: f64,
+}
+
+/// Apples hung from random branch points of the tree.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProceduralApples {
+    pub count: u32,
+    /// Smallest and largest radius, metres (default 35–45 mm).
+    pub radius_range: (f64, f64),
+    pub seed: u64,
+}
+
+impl Default for ProceduralApples {
+    fn default() -> Self {
+        Self { count: 20, radius_range: (0.035, 0.045), seed: 1 }
+    }
+}
+
+/// The bin G drops apples into, and G's home location above it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BinSpec {
+    /// Centre of the bin's floor, world metres.
+    pub position: DVec3,
+    /// Inner half sizes of the bin (x, y, and half the wall height), metres.
+    pub half_extents: DVec3,
+    /// Where G's TCP goes to drop an apple, world metres.
+    pub home: DVec3,
+}
+
+impl Default for BinSpec {
+    fn default() -> Self {
+        Self {
+            position: DVec3::new(-0.45, -0.1, 0.0),
+            half_extents: DVec3::new(0.18, 0.18, 0.12),
+            home: DVec3::new(-0.45, -0.1, 0.6),
+        }
+    }
+}
+
+/// Parameters of HPIRC, the paper's Algorithm 1 (names as in the paper).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HpircSpec {
+    /// J: search-arm poses tried per blue apple.
+    pub j: u32,
+    /// K: RRT-Connect iterations per pose.
+    pub k: u32,
+    /// m: least number of graph nodes S must see from a pose before planning there.
+    pub m: u32,
+    /// ε: RRT step length, metres.
+    pub epsilon_m: f64,
+    /// N: perturbed poses sampled per positioning (Algorithm 3).
+    pub pose_samples: u32,
+    /// H: the box RRT samples are drawn from, world metres.
+    pub sampling_volume: Aabb,
+    /// Free space required around a path segment in S's depth image, metres.
+    pub clearance_m: f64,
+    /// Planning time allowed at one pose, seconds of computation.
+    pub time_budget_per_pose_s: f64,
+    /// Planning time allowed for one blue apple, all poses together.
+    pub time_budget_total_s: f64,
+}
+
+impl Default for HpircSpec {
+    fn default() -> Self {
+        Self {
+            j: 5,
+            k: 300,
+            m: 1,
+            epsilon_m: 0.05,
+            pose_samples: 30,
+            sampling_volume: Aabb {
+                min: DVec3::new(-0.2, 0.2, 0.3),
+                max: DVec3::new(1.4, 1.2, 1.6),
+            },
+            clearance_m: 0.03,
+            time_budget_per_pose_s: 2.0,
+            time_budget_total_s: 20.0,
+        }
+    }
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aabb {
+    pub min: DVec3,
+    pub max: DVec3,
+}

@@ -1,0 +1,258 @@
+//! The procedural tree and the apples hung on it.
+//!
+//! Recursive branching, as in an open-centre orchard apple tree: a trunk rises to about a third of
+//! the height; four to five scaffold branches leave it at 35–60° above horizontal, spread evenly in
+//! azimuth; each branch is drawn as a few slightly bent capsule segments that taper, and splits at
+//! its end into two or three children (length × 0.55–0.7, radius × 0.7, 25–50° off the parent,
+//! random roll), down to `branching_depth` levels. Branch ends are kept inside the crown ellipsoid
+//! (`crown_width` × `crown_depth` × the height above the trunk), which gives the hedge-like shape of
+//! a trained tree. Leaves cluster along the last two levels. Apples hang on short stems below
+//! random points of the thinner branches, never intersecting wood or each other.
+//! Everything is drawn from one ChaCha8 stream seeded by the tree's own seed, so the same parameters
+//! give the same tree bit for bit.
+
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::spec::{AppleSpec, ApplesSpec, BranchSpec, ExplicitTree, LeafSpec, ProceduralApples, TreeParams, TreeSpec};
+
+/// Length of an apple's stem, from the branch to the top of the apple, metres.
+pub const STEM_LENGTH: f64 = 0.03;
+
+/// The scene's tree and apples, in world coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneGeometry {
+    pub branches: Vec<BranchSpec>,
+    pub leaves: Vec<LeafSpec>,
+    pub apples: Vec<AppleSpec>,
+}
+
+impl SceneGeometry {
+    /// Builds the tree and places the apples a scene describes.
+    pub fn build(tree: &TreeSpec, apples: &ApplesSpec) -> Result<Self, String> {
+        let tree = match tree {
+            TreeSpec::Procedural(params) => generate_tree(params),
+            TreeSpec::Explicit(explicit) => explicit.clone(),
+        };
+        let apples = match apples {
+            ApplesSpec::Explicit(list) => list.clone(),
+            ApplesSpec::Procedural(params) => hang_apples(&tree.branches, params)?,
+        };
+        Ok(Self { branches: tree.branches, leaves: tree.leaves, apples })
+    }
+}
+
+/// Where an apple's stem meets the branch above it.
+pub fn stem_top(apple: &AppleSpec) -> DVec3 {
+    apple.position + DVec3::Z * (apple.radius + STEM_LENGTH)
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+pub fn distance_to_segment(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let ab = b - a;
+    let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    (a + ab * t - p).length()
+}
+
+struct Crown {
+    center: DVec3,
+    semi_axes: DVec3,
+}
+
+impl Crown {
+    /// > 1 outside the ellipsoid.
+    fn level(&self, p: DVec3) -> f64 {
+        ((p - self.center) / self.semi_axes).length()
+    }
+}
+
+struct Grower<'a> {
+    params: &'a TreeParams,
+    rng: ChaCha8Rng,
+    crown: Crown,
+    tree: ExplicitTree,
+}
+
+/// Generates a tree from its parameters (see the module doc for the method).
+pub fn generate_tree(params: &TreeParams) -> ExplicitTree {
+    let trunk_height = params.height * 0.33;
+    let crown_half_height = (params.height - trunk_height) / 2.0;
+    let crown = Crown {
+        center: params.base + DVec3::Z * (trunk_height + crown_half_height * 0.9),
+        semi_axes: DVec3::new(params.crown_width / 2.0, params.crown_depth / 2.0, crown_half_height),
+    };
+    let mut grower = Grower {
+        params,
+        rng: ChaCha8Rng::seed_from_u64(params.seed),
+        crown,
+        tree: ExplicitTree { branches: Vec::new(), leaves: Vec::new() },
+    };
+    let top = grower.segment_chain(params.base, DVec3::Z, trunk_height, params.trunk_radius, 0.85, 0);
+    // A leader continues the trunk upward; scaffolds spread around it.
+    let leader_len = crown_half_height * 1.2;
+    grower.branch(top, DVec3::Z, leader_len, params.trunk_radius * 0.7, 1);
+    let scaffolds = grower.rng.random_range(4..=5);
+    let phase = grower.rng.random_range(0.0..std::f64::consts::TAU);
+    for i in 0..scaffolds {
+        let azimuth = phase + std::f64::consts::TAU * i as f64 / scaffolds as f64 + grower.rng.random_range(-0.3..0.3);
+        let elevation = grower.rng.random_range(35f64..60.0).to_radians();
+        let dir = DVec3::new(azimuth.cos() * elevation.cos(), azimuth.sin() * elevation.cos(), elevation.sin());
+        let start = top - DVec3::Z * grower.rng.random_range(0.0..trunk_height * 0.25);
+        let len = params.crown_width.max(params.crown_depth) * 0.45;
+        grower.branch(start, dir, len, params.trunk_radius * 0.6, 1);
+    }
+    grower.tree
+}
+
+impl Grower<'_> {
+    /// A branch of `level` and its children.
+    fn branch(&mut self, start: DVec3, dir: DVec3, len: f64, radius: f64, level: u32) {
+        let len = self.fit_in_crown(start, dir, len);
+        let end = self.segment_chain(start, dir, len, radius, 0.7, level);
+        let end_dir = (end - start).normalize_or(dir);
+        let end_radius = radius * 0.7;
+        if level >= self.params.branching_depth || end_radius < 0.004 {
+            return;
+        }
+        let children = self.rng.random_range(2..=3);
+        let roll = self.rng.random_range(0.0..std::f64::consts::TAU);
+        for c in 0..children {
+            let off = self.rng.random_range(25f64..50.0).to_radians();
+            let around = roll + std::f64::consts::TAU * c as f64 / children as f64;
+            let child_dir = tilt(end_dir, off, around);
+            let child_len = len * self.rng.random_range(0.55..0.7);
+            self.branch(end, child_dir, child_len, end_radius, level + 1);
+        }
+    }
+
+    /// Shortens `len` so that the branch ends inside the crown (when it starts inside it).
+    fn fit_in_crown(&self, start: DVec3, dir: DVec3, len: f64) -> f64 {
+        let mut l = len;
+        while l > len * 0.3 && self.crown.level(start + dir * l) > 1.0 && self.crown.level(start) <= 1.0 {
+            l *= 0.9;
+        }
+        l
+    }
+
+    /// Draws a branch as three slightly bent, tapering capsules; returns its end point.
+    fn segment_chain(&mut self, start: DVec3, dir: DVec3, len: f64, radius: f64, taper: f64, level: u32) -> DVec3 {
+        const SEGMENTS: usize = 3;
+        let mut p = start;
+        let mut d = dir.normalize();
+        let seg_len = len / SEGMENTS as f64;
+        for s in 0..SEGMENTS {
+            let r0 = radius * (1.0 - (1.0 - taper) * s as f64 / SEGMENTS as f64);
+            let next = p + d * seg_len;
+            self.tree.branches.push(BranchSpec { a: p, b: next, radius: r0 });
+            if level + 1 >= self.params.branching_depth && level > 0 {
+                self.leaves_along(p, next, r0);
+            }
+            p = next;
+            // Bend a little, and droop slightly under the branch's own weight.
+            let bend = self.rng.random_range(0.0..0.18);
+            let around = self.rng.random_range(0.0..std::f64::consts::TAU);
+            d = (tilt(d, bend, around) - DVec3::Z * 0.03 * level as f64).normalize();
+        }
+        p
+    }
+
+    fn leaves_along(&mut self, a: DVec3, b: DVec3, radius: f64) {
+        let n = ((b - a).length() * self.params.leaf_density).round() as usize;
+        let axis = (b - a).normalize_or(DVec3::Z);
+        for _ in 0..n {
+            let t = self.rng.random_range(0.0..1.0);
+            let around = self.rng.random_range(0.0..std::f64::consts::TAU);
+            let out = tilt(axis, std::f64::consts::FRAC_PI_2, around);
+            let size = self.params.leaf_size * self.rng.random_range(0.8..1.2);
+            let center = a.lerp(b, t) + out * (radius + size * 0.6);
+            // Leaves face mostly up and outwards, as they turn to the light.
+            let normal = (out * 0.6 + DVec3::Z + tilt(DVec3::Z, 1.0, around) * 0.4).normalize();
+            self.tree.leaves.push(LeafSpec { center, normal, size });
+        }
+    }
+}
+
+/// `dir` turned by `angle` away from itself, towards the azimuth `around` (about `dir`).
+fn tilt(dir: DVec3, angle: f64, around: f64) -> DVec3 {
+    let d = dir.normalize();
+    let u = d.any_orthonormal_vector();
+    let v = d.cross(u);
+    let side = u * around.cos() + v * around.sin();
+    (d * angle.cos() + side * angle.sin()).normalize()
+}
+
+/// Hangs `params.count` apples on the thinner branches; fails if they do not fit.
+pub fn hang_apples(branches: &[BranchSpec], params: &ProceduralApples) -> Result<Vec<AppleSpec>, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let hosts: Vec<&BranchSpec> = branches.iter().filter(|b| b.radius < 0.03 && b.a.z.min(b.b.z) > 0.4).collect();
+    if hosts.is_empty() && params.count > 0 {
+        return Err("the tree has no branch thin enough to hang apples on".to_owned());
+    }
+    let (r_min, r_max) = params.radius_range;
+    let mut apples: Vec<AppleSpec> = Vec::new();
+    let max_tries = params.count as usize * 500;
+    for _ in 0..max_tries {
+        if apples.len() == params.count as usize {
+            break;
+        }
+        let host = hosts[rng.random_range(0..hosts.len())];
+        let radius = if r_max > r_min { rng.random_range(r_min..=r_max) } else { r_min };
+        let attach = host.a.lerp(host.b, rng.random_range(0.2..0.95)) - DVec3::Z * host.radius;
+        let position = attach - DVec3::Z * (STEM_LENGTH + radius);
+        let clear_of_wood = branches.iter().all(|b| distance_to_segment(position, b.a, b.b) > b.radius + radius + 0.003);
+        let clear_of_apples = apples.iter().all(|o| o.position.distance(position) > o.radius + radius + 0.01);
+        if clear_of_wood && clear_of_apples && position.z - radius > 0.2 {
+            apples.push(AppleSpec { label: None, position, radius });
+        }
+    }
+    if apples.len() < params.count as usize {
+        return Err(format!("only {} of {} apples fit on the tree without touching wood or each other", apples.len(), params.count));
+    }
+    Ok(apples)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_parameters_give_the_same_tree() {
+        let p = TreeParams::default();
+        assert_eq!(generate_tree(&p), generate_tree(&p));
+        let other = generate_tree(&TreeParams { seed: 2, ..p.clone() });
+        assert_ne!(generate_tree(&p), other);
+    }
+
+    #[test]
+    fn tree_is_branchy_and_leafy_and_tapers() {
+        let t = generate_tree(&TreeParams::default());
+        assert!(t.branches.len() > 100, "{} branches", t.branches.len());
+        assert!(t.leaves.len() > 300, "{} leaves", t.leaves.len());
+        let trunk = t.branches[0].radius;
+        assert!(t.branches.iter().all(|b| b.radius <= trunk && b.radius > 0.0));
+    }
+
+    #[test]
+    fn apples_hang_clear_of_wood_and_each_other() {
+        let t = generate_tree(&TreeParams::default());
+        let params = ProceduralApples { count: 25, radius_range: (0.035, 0.045), seed: 9 };
+        let apples = hang_apples(&t.branches, &params).unwrap();
+        assert_eq!(apples.len(), 25);
+        for (i, a) in apples.iter().enumerate() {
+            assert!((0.035..=0.045).contains(&a.radius));
+            assert!(t.branches.iter().all(|b| distance_to_segment(a.position, b.a, b.b) > b.radius + a.radius));
+            assert!(apples[i + 1..].iter().all(|o| o.position.distance(a.position) > o.radius + a.radius));
+        }
+    }
+
+    #[test]
+    fn too_many_apples_is_an_error() {
+        let t = ExplicitTree {
+            branches: vec![BranchSpec { a: DVec3::new(0.0, 0.0, 1.0), b: DVec3::new(0.1, 0.0, 1.0), radius: 0.01 }],
+            leaves: vec![],
+        };
+        let err = hang_apples(&t.branches, &ProceduralApples { count: 50, ..Default::default() }).unwrap_err();
+        assert!(err.contains("of 50 apples fit"), "{err}");
+    }
+}

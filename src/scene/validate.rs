@@ -1,0 +1,274 @@
+//! Semantic checks of a parsed scene. Each failure names the field path it is about, which the
+//! loader turns into a file:line:column.
+
+use std::path::Path;
+
+use glam::DVec3;
+
+use super::locate::PathSeg::{self, Field, Index};
+use super::spec::*;
+use super::tree::{SceneGeometry, distance_to_segment};
+
+/// The least distance between two arm bases: a UR5 base is 0.15 m across, with room to move.
+pub const MIN_BASE_SEPARATION_M: f64 = 0.3;
+
+/// One thing wrong with a scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Issue {
+    pub path: Vec<PathSeg>,
+    pub message: String,
+}
+
+type Check = Result<(), Issue>;
+
+fn issue(path: &[PathSeg], message: impl Into<String>) -> Issue {
+    Issue { path: path.to_vec(), message: message.into() }
+}
+
+fn path_with(base: &[PathSeg], more: &[PathSeg]) -> Vec<PathSeg> {
+    base.iter().chain(more).cloned().collect()
+}
+
+fn finite(path: &[PathSeg], v: f64) -> Check {
+    if v.is_finite() { Ok(()) } else { Err(issue(path, format!("must be a finite number, got {v}"))) }
+}
+
+fn finite3(path: &[PathSeg], v: DVec3) -> Check {
+    if v.is_finite() { Ok(()) } else { Err(issue(path, format!("must be finite, got ({}, {}, {})", v.x, v.y, v.z))) }
+}
+
+fn positive(path: &[PathSeg], v: f64) -> Check {
+    finite(path, v)?;
+    if v > 0.0 { Ok(()) } else { Err(issue(path, format!("must be > 0, got {v}"))) }
+}
+
+fn at_least_one(path: &[PathSeg], name: &str, v: u32) -> Check {
+    if v >= 1 { Ok(()) } else { Err(issue(path, format!("{name} must be at least 1, got 0"))) }
+}
+
+/// Checks everything and returns the scene's geometry.
+pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<SceneGeometry, Issue> {
+    check_simulation(&spec.simulation)?;
+    check_arms(&spec.arms, assets_dir)?;
+    check_tree(&spec.tree)?;
+    check_apples(&spec.apples)?;
+    check_bin(&spec.bin)?;
+    check_hpirc(&spec.hpirc)?;
+    let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|m| issue(&[Field("apples")], m))?;
+    if let ApplesSpec::Explicit(_) = spec.apples {
+        check_apples_clear(&geometry)?;
+    }
+    Ok(geometry)
+}
+
+fn check_simulation(sim: &SimulationSpec) -> Check {
+    let p = |f| [Field("simulation"), Field(f)];
+    positive(&p("timestep_s"), sim.timestep_s)?;
+    if sim.timestep_s > 0.1 {
+        return Err(issue(&p("timestep_s"), format!("must be at most 0.1 s for stable contacts, got {}", sim.timestep_s)));
+    }
+    positive(&p("max_sim_time_s"), sim.max_sim_time_s)?;
+    finite(&p("gravity"), sim.gravity)
+}
+
+fn check_arms(arms: &[ArmSpec], assets_dir: &Path) -> Check {
+    let roles: Vec<ArmRole> = arms.iter().map(|a| a.role).collect();
+    for (i, arm) in arms.iter().enumerate() {
+        if roles[..i].contains(&arm.role) {
+            return Err(issue(&[Field("arms"), Index(i), Field("role")], format!("a second {:?} arm: a scene has exactly one Grasp and one Search arm", arm.role)));
+        }
+    }
+    if arms.len() != 2 {
+        return Err(issue(&[Field("arms")], format!("needs exactly one Grasp and one Search arm, found {} arm(s)", arms.len())));
+    }
+    for (i, arm) in arms.iter().enumerate() {
+        check_arm(arm, &[Field("arms"), Index(i)], assets_dir)?;
+    }
+    let gap = (arms[0].base.position - arms[1].base.position).length();
+    if gap < MIN_BASE_SEPARATION_M {
+        return Err(issue(
+            &[Field("arms"), Index(1), Field("base"), Field("position")],
+            format!("the arm bases overlap: they are {gap:.3} m apart, at least {MIN_BASE_SEPARATION_M} m is needed"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Check {
+    finite3(&path_with(at, &[Field("base"), Field("position")]), arm.base.position)?;
+    finite(&path_with(at, &[Field("base"), Field("yaw")]), arm.base.yaw)?;
+    let urdf_path = assets_dir.join(&arm.urdf);
+    let urdf_at = path_with(at, &[Field("urdf")]);
+    if !urdf_path.is_file() {
+        return Err(issue(&urdf_at, format!("URDF file not found: {}", urdf_path.display())));
+    }
+    let robot = urdf_rs::read_file(&urdf_path).map_err(|e| issue(&urdf_at, format!("{}: {e}", urdf_path.display())))?;
+    let actuated = robot
+        .joints
+        .iter()
+        .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed | urdf_rs::JointType::Floating | urdf_rs::JointType::Planar))
+        .count();
+    let joints_at = path_with(at, &[Field("initial_joints")]);
+    if !arm.initial_joints.is_empty() && arm.initial_joints.len() != actuated {
+        return Err(issue(
+            &joints_at,
+            format!("has {} values but {} has {actuated} actuated joints", arm.initial_joints.len(), arm.urdf),
+        ));
+    }
+    for (j, q) in arm.initial_joints.iter().enumerate() {
+        finite(&path_with(&joints_at, &[Index(j)]), *q)?;
+    }
+    let cam = &arm.camera;
+    let c = |f| path_with(at, &[Field("camera"), Field(f)]);
+    finite3(&c("mount_translation"), cam.mount_translation)?;
+    finite3(&c("mount_rpy"), cam.mount_rpy)?;
+    for (name, v) in [("width", cam.width), ("height", cam.height)] {
+        if v == 0 || v > 8192 {
+            return Err(issue(&c(name), format!("must be between 1 and 8192 pixels, got {v}")));
+        }
+    }
+    for (name, v) in [("hfov_deg", cam.hfov_deg), ("vfov_deg", cam.vfov_deg)] {
+        finite(&c(name), v)?;
+        if !(v > 0.0 && v < 180.0) {
+            return Err(issue(&c(name), format!("must be between 0 and 180 degrees, got {v}")));
+        }
+    }
+    positive(&c("min_range_m"), cam.min_range_m)?;
+    positive(&c("max_range_m"), cam.max_range_m)?;
+    if cam.max_range_m <= cam.min_range_m {
+        return Err(issue(&c("max_range_m"), format!("must exceed min_range_m ({}), got {}", cam.min_range_m, cam.max_range_m)));
+    }
+    Ok(())
+}
+
+fn check_tree(tree: &TreeSpec) -> Check {
+    match tree {
+        TreeSpec::Procedural(p) => {
+            let f = |name| [Field("tree"), Field(name)];
+            finite3(&f("base"), p.base)?;
+            positive(&f("height"), p.height)?;
+            positive(&f("crown_width"), p.crown_width)?;
+            positive(&f("crown_depth"), p.crown_depth)?;
+            positive(&f("trunk_radius"), p.trunk_radius)?;
+            positive(&f("leaf_size"), p.leaf_size)?;
+            finite(&f("leaf_density"), p.leaf_density)?;
+            if p.leaf_density < 0.0 {
+                return Err(issue(&f("leaf_density"), format!("must be ≥ 0, got {}", p.leaf_density)));
+            }
+            if !(1..=6).contains(&p.branching_depth) {
+                return Err(issue(&f("branching_depth"), format!("must be between 1 and 6, got {}", p.branching_depth)));
+            }
+            Ok(())
+        }
+        TreeSpec::Explicit(t) => {
+            for (i, b) in t.branches.iter().enumerate() {
+                let at = [Field("tree"), Field("branches"), Index(i)];
+                finite3(&path_with(&at, &[Field("a")]), b.a)?;
+                finite3(&path_with(&at, &[Field("b")]), b.b)?;
+                positive(&path_with(&at, &[Field("radius")]), b.radius)?;
+            }
+            for (i, l) in t.leaves.iter().enumerate() {
+                let at = [Field("tree"), Field("leaves"), Index(i)];
+                finite3(&path_with(&at, &[Field("center")]), l.center)?;
+                finite3(&path_with(&at, &[Field("normal")]), l.normal)?;
+                if l.normal.length() < 1e-9 {
+                    return Err(issue(&path_with(&at, &[Field("normal")]), "must not be the zero vector"));
+                }
+                positive(&path_with(&at, &[Field("size")]), l.size)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+fn check_apples(apples: &ApplesSpec) -> Check {
+    match apples {
+        ApplesSpec::Explicit(list) => {
+            for (i, a) in list.iter().enumerate() {
+                let at = [Field("apples"), Index(i)];
+                finite3(&path_with(&at, &[Field("position")]), a.position)?;
+                let r_at = path_with(&at, &[Field("radius")]);
+                positive(&r_at, a.radius)?;
+                if a.radius > 0.2 {
+                    return Err(issue(&r_at, format!("{} m is no apple: at most 0.2 m", a.radius)));
+                }
+                if let Some(label) = &a.label
+                    && list[..i].iter().any(|o| o.label.as_ref() == Some(label))
+                {
+                    return Err(issue(&path_with(&at, &[Field("label")]), format!("label \"{label}\" is used twice")));
+                }
+            }
+            Ok(())
+        }
+        ApplesSpec::Procedural(p) => {
+            let at = [Field("apples"), Field("radius_range")];
+            let (lo, hi) = p.radius_range;
+            positive(&at, lo)?;
+            finite(&at, hi)?;
+            if hi < lo || hi > 0.2 {
+                return Err(issue(&at, format!("must be (min, max) with 0 < min ≤ max ≤ 0.2, got ({lo}, {hi})")));
+            }
+            Ok(())
+        }
+    }
+}
+
+fn apple_name(apple: &AppleSpec, index: usize) -> String {
+    match &apple.label {
+        Some(label) => format!("apple \"{label}\""),
+        None => format!("apple {index}"),
+    }
+}
+
+/// Hand-placed apples must not sit inside wood or inside each other (5 mm of touching is allowed).
+fn check_apples_clear(geometry: &SceneGeometry) -> Check {
+    const TOLERANCE: f64 = 0.005;
+    for (i, apple) in geometry.apples.iter().enumerate() {
+        let at = [Field("apples"), Index(i), Field("position")];
+        for (j, b) in geometry.branches.iter().enumerate() {
+            let d = distance_to_segment(apple.position, b.a, b.b);
+            if d < b.radius + apple.radius - TOLERANCE {
+                let what = if j == 0 { "the trunk (branch 0)".to_owned() } else { format!("branch {j}") };
+                return Err(issue(&at, format!("{} is inside {what}: its centre is {d:.3} m from the branch axis, radii add up to {:.3} m", apple_name(apple, i), b.radius + apple.radius)));
+            }
+        }
+        for (j, other) in geometry.apples[..i].iter().enumerate() {
+            let d = apple.position.distance(other.position);
+            if d < apple.radius + other.radius - TOLERANCE {
+                return Err(issue(&at, format!("{} overlaps {}: centres {d:.3} m apart", apple_name(apple, i), apple_name(other, j))));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_bin(bin: &BinSpec) -> Check {
+    finite3(&[Field("bin"), Field("position")], bin.position)?;
+    finite3(&[Field("bin"), Field("home")], bin.home)?;
+    let he = bin.half_extents;
+    if !(he.is_finite() && he.min_element() > 0.0) {
+        return Err(issue(&[Field("bin"), Field("half_extents")], format!("must all be > 0, got ({}, {}, {})", he.x, he.y, he.z)));
+    }
+    Ok(())
+}
+
+fn check_hpirc(h: &HpircSpec) -> Check {
+    let f = |name| [Field("hpirc"), Field(name)];
+    at_least_one(&f("j"), "J (search-arm poses per blue apple)", h.j)?;
+    at_least_one(&f("k"), "K (RRT-Connect iterations per pose)", h.k)?;
+    at_least_one(&f("pose_samples"), "N (pose samples)", h.pose_samples)?;
+    positive(&f("epsilon_m"), h.epsilon_m)?;
+    finite(&f("clearance_m"), h.clearance_m)?;
+    if h.clearance_m < 0.0 {
+        return Err(issue(&f("clearance_m"), format!("must be ≥ 0, got {}", h.clearance_m)));
+    }
+    positive(&f("time_budget_per_pose_s"), h.time_budget_per_pose_s)?;
+    positive(&f("time_budget_total_s"), h.time_budget_total_s)?;
+    let vol = h.sampling_volume;
+    finite3(&[Field("hpirc"), Field("sampling_volume"), Field("min")], vol.min)?;
+    finite3(&[Field("hpirc"), Field("sampling_volume"), Field("max")], vol.max)?;
+    if !(vol.max - vol.min).cmpgt(DVec3::ZERO).all() {
+        return Err(issue(&[Field("hpirc"), Field("sampling_volume")], "max must exceed min on every axis"));
+    }
+    Ok(())
+}

@@ -1,0 +1,69 @@
+//! A free orbit camera: left-drag orbits, right- or middle-drag pans, the wheel zooms.
+
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
+use bevy::prelude::*;
+
+use crate::app::CurrentScene;
+
+pub(super) fn plugin(app: &mut App) {
+    app.add_systems(Startup, spawn_camera_and_light).add_systems(Update, orbit);
+}
+
+/// Where the camera looks and from how far; Z is up.
+#[derive(Component, Debug)]
+pub struct OrbitCamera {
+    pub focus: Vec3,
+    pub distance: f32,
+    /// Angle about Z, radians.
+    pub yaw: f32,
+    /// Angle above the horizontal, radians.
+    pub pitch: f32,
+}
+
+impl OrbitCamera {
+    fn transform(&self) -> Transform {
+        let dir = Vec3::new(self.pitch.cos() * self.yaw.cos(), self.pitch.cos() * self.yaw.sin(), self.pitch.sin());
+        Transform::from_translation(self.focus + dir * self.distance).looking_at(self.focus, Vec3::Z)
+    }
+}
+
+fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>) {
+    // Look at the middle of the arms and the tree, from behind and above the arms.
+    let scene = &scene.0;
+    let mut points: Vec<Vec3> = scene.spec.arms.iter().map(|a| a.base.position.as_vec3()).collect();
+    points.extend(scene.geometry.apples.iter().map(|a| a.position.as_vec3()));
+    let focus = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32 + Vec3::Z * 0.3;
+    let orbit = OrbitCamera { focus, distance: 3.6, yaw: -1.9, pitch: 0.38 };
+    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+    commands.spawn((
+        DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: true, ..default() },
+        Transform::from_xyz(1.0, -2.0, 4.0).looking_at(Vec3::ZERO, Vec3::Z),
+    ));
+}
+
+fn orbit(
+    buttons: Res<ButtonInput<MouseButton>>,
+    motion: Res<AccumulatedMouseMotion>,
+    scroll: Res<AccumulatedMouseScroll>,
+    mut cameras: Query<(&mut OrbitCamera, &mut Transform)>,
+) {
+    for (mut cam, mut transform) in &mut cameras {
+        let delta = motion.delta;
+        if buttons.pressed(MouseButton::Left) {
+            cam.yaw -= delta.x * 0.005;
+            cam.pitch = (cam.pitch + delta.y * 0.005).clamp(-1.5, 1.5);
+        }
+        if buttons.pressed(MouseButton::Right) || buttons.pressed(MouseButton::Middle) {
+            let scale = cam.distance * 0.0015;
+            let right = transform.right();
+            let up = transform.up();
+            cam.focus += (-right * delta.x + up * delta.y) * scale;
+        }
+        let lines = match scroll.unit {
+            MouseScrollUnit::Line => scroll.delta.y,
+            MouseScrollUnit::Pixel => scroll.delta.y / 40.0,
+        };
+        cam.distance = (cam.distance * (1.0 - lines * 0.1)).clamp(0.2, 30.0);
+        *transform = cam.transform();
+    }
+}

@@ -1,0 +1,47 @@
+//! Heads-up text: scene, simulated time, strategy, and the mouse controls.
+
+use bevy::prelude::*;
+
+use crate::app::{CurrentScene, EpisodeStatus, SimClock, SimSettings};
+
+pub(super) fn plugin(app: &mut App) {
+    app.add_systems(Startup, spawn_hud).add_systems(Update, update_hud);
+}
+
+#[derive(Component)]
+struct HudText;
+
+fn spawn_hud(mut commands: Commands) {
+    commands.spawn((
+        HudText,
+        Text::new(""),
+        TextFont { font_size: FontSize::Px(16.0), ..default() },
+        TextColor(Color::srgb(0.05, 0.05, 0.08)),
+        Node { position_type: PositionType::Absolute, top: px(10), left: px(12), ..default() },
+    ));
+}
+
+fn update_hud(
+    scene: Res<CurrentScene>,
+    clock: Res<SimClock>,
+    settings: Res<SimSettings>,
+    status: Res<EpisodeStatus>,
+    mut text: Query<&mut Text, With<HudText>>,
+) {
+    let scene = &scene.0;
+    let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
+    let state = status.outcome.map_or("running", |o| o.name());
+    let line = format!(
+        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | {state}\nleft-drag orbit | right-drag pan | wheel zoom",
+        scene.geometry.apples.len(),
+        settings.strategy.name(),
+        settings.seed,
+        clock.seconds(&settings),
+        clock.tick,
+    );
+    for mut t in &mut text {
+        if t.0 != line {
+            t.0.clone_from(&line);
+        }
+    }
+}

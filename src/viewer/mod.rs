@@ -1,0 +1,74 @@
+//! The interactive viewer: a window onto the same simulation the headless runs step, plus drawing
+//! and input. Nothing here changes the simulation.
+
+mod camera;
+mod hud;
+mod parts;
+mod screenshot;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use bevy::prelude::*;
+use bevy::window::WindowResolution;
+
+use crate::app::{RunOptions, SimPlugin};
+use crate::scene::LoadedScene;
+
+/// What the viewer window shows and whether it takes a screenshot and exits.
+#[derive(Clone, Debug)]
+pub struct ViewOptions {
+    /// Save the window as this PNG after `frames` frames, then exit.
+    pub screenshot: Option<PathBuf>,
+    pub frames: u32,
+    pub size: (u32, u32),
+}
+
+/// Drawing and input on top of `SimPlugin`.
+pub struct ViewerPlugin {
+    pub options: ViewOptions,
+}
+
+impl Plugin for ViewerPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
+            .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin));
+        if let Some(path) = &self.options.screenshot {
+            app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
+        }
+    }
+}
+
+/// Opens the viewer and runs until the window closes (or the screenshot is saved).
+/// Returns false if the screenshot could not be taken.
+pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOptions) -> bool {
+    let title = format!("Pomona — {}", if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() });
+    let window = Window {
+        title,
+        resolution: WindowResolution::new(view.size.0, view.size.1),
+        ..default()
+    };
+    let mut app = App::new();
+    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+        .add_plugins(SimPlugin { scene, options })
+        .add_plugins(ViewerPlugin { options: view });
+    app.run().is_success()
+}
+
+/// Why no window can be opened here, if that can be told beforehand (no X display to connect to).
+pub fn display_problem() -> Option<String> {
+    let Some(display) = std::env::var_os("DISPLAY").filter(|d| !d.is_empty()) else {
+        return Some("no display (DISPLAY is not set)".to_owned());
+    };
+    let display = display.to_string_lossy().into_owned();
+    // Local displays ":N" or ":N.S" are served on /tmp/.X11-unix/XN.
+    if let Some(rest) = display.strip_prefix(':') {
+        let number = rest.split('.').next().unwrap_or("");
+        let socket = format!("/tmp/.X11-unix/X{number}");
+        if std::os::unix::net::UnixStream::connect(&socket).is_err() {
+            return Some(format!("cannot connect to X display {display} ({socket})"));
+        }
+    }
+    None
+}

@@ -1,0 +1,120 @@
+//! Spawns the scene's tree, leaves, apples, bin and ground as Rapier bodies.
+//!
+//! Branches and leaves are colliders of one fixed `TreeBody`; each apple is a dynamic ball hanging
+//! from its stem by a spherical joint to the tree. Collision groups keep leaves and wood from
+//! pushing apples: an apple touches only the ground, the bin, other apples and the arms.
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+
+use crate::app::CurrentScene;
+use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
+use crate::scene::tree::stem_top;
+use crate::scene::Material;
+
+pub(crate) fn plugin(app: &mut App) {
+    app.add_systems(Startup, spawn_world);
+}
+
+/// A piece of the scene: what it is, its shape in its own frame, and its material.
+#[derive(Component, Clone, Debug)]
+pub struct WorldPart {
+    pub kind: PartKind,
+    pub primitive: Primitive,
+    pub material: Material,
+}
+
+/// The fixed body that branches and leaves belong to, and that apples hang from.
+#[derive(Component, Debug)]
+pub struct TreeBody;
+
+/// An apple, with its index and label in the scene.
+#[derive(Component, Clone, Debug)]
+pub struct Apple {
+    pub index: usize,
+    pub label: Option<String>,
+}
+
+/// Collision group memberships.
+pub mod groups {
+    use bevy_rapier3d::prelude::Group;
+    pub const GROUND: Group = Group::GROUP_1;
+    pub const BARK: Group = Group::GROUP_2;
+    pub const LEAF: Group = Group::GROUP_3;
+    pub const APPLE: Group = Group::GROUP_4;
+    pub const BIN: Group = Group::GROUP_5;
+    pub const ARM: Group = Group::GROUP_6;
+}
+
+/// Density of apple flesh, kg/m³.
+const APPLE_DENSITY: f32 = 800.0;
+
+pub fn pose_to_transform(pose: Pose) -> Transform {
+    Transform { translation: pose.translation.as_vec3(), rotation: pose.rotation.as_quat(), scale: Vec3::ONE }
+}
+
+pub fn primitive_collider(primitive: Primitive) -> Collider {
+    match primitive {
+        Primitive::Sphere { radius } => Collider::ball(radius as f32),
+        Primitive::Capsule { half_length, radius } => Collider::capsule_z(half_length as f32, radius as f32),
+        Primitive::Cuboid { half_extents: h } => Collider::cuboid(h.x as f32, h.y as f32, h.z as f32),
+    }
+}
+
+fn groups_of(material: Material) -> CollisionGroups {
+    use groups::*;
+    match material {
+        Material::Apple => CollisionGroups::new(APPLE, GROUND | APPLE | BIN | ARM),
+        Material::Leaf => CollisionGroups::new(LEAF, ARM),
+        Material::Bark => CollisionGroups::new(BARK, ARM),
+        Material::Bin => CollisionGroups::new(BIN, APPLE | ARM),
+        Material::Ground => CollisionGroups::new(GROUND, APPLE | ARM),
+        Material::Arm => CollisionGroups::new(ARM, Group::ALL),
+    }
+}
+
+fn spawn_world(mut commands: Commands, scene: Res<CurrentScene>) {
+    let scene = &scene.0;
+    let tree = commands.spawn((Name::new("tree"), TreeBody, RigidBody::Fixed, Transform::IDENTITY)).id();
+    for part in world_parts(&scene.spec, &scene.geometry) {
+        let Part { kind, primitive, pose, material } = part;
+        let common = (
+            WorldPart { kind, primitive, material },
+            primitive_collider(primitive),
+            groups_of(material),
+            pose_to_transform(pose),
+        );
+        match kind {
+            PartKind::Ground | PartKind::BinWall(_) | PartKind::Pedestal(_) => {
+                commands.spawn((Name::new(format!("{kind:?}")), RigidBody::Fixed, common));
+            }
+            PartKind::Branch(_) | PartKind::Leaf(_) => {
+                commands.spawn((common, ChildOf(tree)));
+            }
+            PartKind::Apple(index) => {
+                let apple = &scene.geometry.apples[index];
+                let stem = stem_top(apple);
+                let joint = SphericalJointBuilder::new()
+                    .local_anchor1(stem.as_vec3())
+                    .local_anchor2((stem - apple.position).as_vec3());
+                commands.spawn((
+                    Name::new(apple.label.clone().map_or(format!("apple {index}"), |l| format!("apple {l}"))),
+                    Apple { index, label: apple.label.clone() },
+                    RigidBody::Dynamic,
+                    ColliderMassProperties::Density(APPLE_DENSITY),
+                    Damping { linear_damping: 0.5, angular_damping: 2.0 },
+                    ImpulseJoint::new(tree, joint),
+                    common,
+                ));
+            }
+        }
+    }
+}
+
+/// Pose of every scene part, sorted by part: the simulation state the determinism checks compare.
+pub fn part_poses(world: &mut World) -> Vec<(PartKind, Vec3, Quat)> {
+    let mut query = world.query::<(&WorldPart, &Transform)>();
+    let mut poses: Vec<_> = query.iter(world).map(|(p, t)| (p.kind, t.translation, t.rotation)).collect();
+    poses.sort_by_key(|(kind, _, _)| *kind);
+    poses
+}

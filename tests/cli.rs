@@ -1,0 +1,97 @@
+//! The command line as a user runs it: JSON reports, one-line errors with exit status 2.
+
+mod common;
+
+use std::process::Command;
+
+fn pomona(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_pomona"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("DISPLAY")
+        .output()
+        .expect("pomona runs")
+}
+
+const REPORT_KEYS: [&str; 18] = [
+    "scene", "seed", "strategy", "apples_total", "apples_in_reach", "apples_picked", "apples_detected_red",
+    "apples_detected_blue", "hpirc_attempts", "hpirc_successes", "planning_time_ms", "path_length_m", "collisions",
+    "sim_time_s", "wall_time_s", "state_time_s", "outcome", "ticks",
+];
+
+#[test]
+fn run_headless_json_prints_the_report() {
+    let out = pomona(&["run", "scenes/lab.ron", "--headless", "--json", "--max-sim-time", "2", "--seed", "42"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    for key in REPORT_KEYS {
+        assert!(report.get(key).is_some(), "missing key {key} in {report}");
+    }
+    assert_eq!(report["scene"], "scenes/lab.ron");
+    assert_eq!(report["seed"], 42);
+    assert_eq!(report["strategy"], "hpirc");
+    assert_eq!(report["apples_total"], 4);
+    assert_eq!(report["ticks"], 120);
+    assert!((report["sim_time_s"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    assert_eq!(report["outcome"], "time_limit");
+    assert!(report["apples_picked"].is_null(), "not computed yet, so null");
+}
+
+#[test]
+fn run_without_json_prints_a_summary() {
+    let out = pomona(&["run", "scenes/paper_sim.ron", "--headless", "--max-sim-time", "1", "--strategy", "grasp-only"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("strategy grasp-only") && text.contains("2 in scene") && text.contains("60 ticks"), "{text}");
+}
+
+#[test]
+fn a_broken_scene_is_one_line_and_exit_status_2() {
+    let dir = std::env::temp_dir().join(format!("pomona-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("broken.ron");
+    let text = std::fs::read_to_string(common::repo_path("scenes/lab.ron")).unwrap().replacen("radius: 0.04)", "radius: -0.04)", 1);
+    std::fs::write(&bad, text).unwrap();
+    let out = pomona(&["run", bad.to_str().unwrap(), "--headless", "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let expected = format!("error: {}:53:70: apples[0].radius: must be > 0, got -0.04", bad.display());
+    assert_eq!(err.trim_end(), expected);
+}
+
+#[test]
+fn a_missing_scene_file_is_exit_status_2() {
+    let out = pomona(&["run", "scenes/nope.ron", "--headless"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("error: scenes/nope.ron: cannot read the scene file"), "{err}");
+}
+
+#[test]
+fn commands_of_later_issues_say_so() {
+    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"], &["bench"]] {
+        let out = pomona(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"), "{args:?}");
+    }
+}
+
+#[test]
+fn view_without_a_display_runs_headless() {
+    let out = pomona(&["view", "scenes/paper_sim.ron", "--max-sim-time", "0.5"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("no window:") && err.contains("running the episode headless"), "{err}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("outcome   time_limit"));
+}
+
+#[test]
+fn help_lists_every_command() {
+    let out = pomona(&["--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for cmd in ["view", "run", "edit", "replay", "bench", "sense"] {
+        assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
+    }
+}

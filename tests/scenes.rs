@@ -1,0 +1,183 @@
+//! Scene files: the shipped scenes load, round-trip through RON, and broken scenes are reported
+//! with file, line, column, field and reason.
+
+mod common;
+
+use pomona::scene::{ApplesSpec, SceneError, default_assets_dir, load_scene_str, parse_scene, scene_to_ron};
+
+#[test]
+fn every_shipped_scene_loads_and_validates() {
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(common::repo_path("scenes")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            let scene = pomona::scene::load_scene(&path, &default_assets_dir()).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!scene.geometry.apples.is_empty(), "{} has no apples", path.display());
+            assert!(!scene.geometry.branches.is_empty(), "{} has no branches", path.display());
+            names.push(path.file_name().unwrap().to_string_lossy().into_owned());
+        }
+    }
+    names.sort();
+    assert_eq!(names, ["lab.ron", "orchard.ron", "paper_sim.ron"]);
+}
+
+#[test]
+fn the_paper_scenes_have_their_labelled_apples() {
+    let labels = |rel: &str| -> Vec<String> {
+        common::scene(rel).geometry.apples.iter().filter_map(|a| a.label.clone()).collect()
+    };
+    assert_eq!(labels("scenes/paper_sim.ron"), ["A", "B"]);
+    assert_eq!(labels("scenes/lab.ron"), ["A", "B", "C", "D"]);
+    let orchard = common::scene("scenes/orchard.ron");
+    assert!(matches!(orchard.spec.apples, ApplesSpec::Procedural(_)));
+    assert!(orchard.geometry.apples.len() >= 20);
+}
+
+#[test]
+fn scenes_round_trip_through_ron() {
+    for rel in ["scenes/paper_sim.ron", "scenes/lab.ron", "scenes/orchard.ron"] {
+        let spec = common::scene(rel).spec.clone();
+        let text = scene_to_ron(&spec);
+        let back = parse_scene(&text, "round-trip").unwrap_or_else(|e| panic!("{rel}: {e}\n{text}"));
+        assert_eq!(back, spec, "{rel} changed in a round trip");
+    }
+}
+
+const GOOD: &str = r#"(
+    arms: [
+        (role: Grasp, base: (position: (0.0, 0.0, 0.5))),
+        (role: Search, base: (position: (1.2, 0.0, 0.5))),
+    ],
+    tree: Explicit(branches: [(a: (0.6, 0.9, 0.0), b: (0.6, 0.9, 1.0), radius: 0.05)]),
+    apples: Explicit([(label: "A", position: (0.4, 0.6, 0.8), radius: 0.04)]),
+)
+"#;
+
+/// The error `GOOD` with `from` replaced by `to` gives.
+fn error_of(from: &str, to: &str) -> SceneError {
+    assert!(GOOD.contains(from), "{from:?} is not in the base scene");
+    let text = GOOD.replacen(from, to, 1);
+    match load_scene_str(&text, "bad.ron", &default_assets_dir()) {
+        Ok(_) => panic!("accepted a broken scene:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn the_base_scene_of_the_malformed_cases_is_valid() {
+    load_scene_str(GOOD, "good.ron", &default_assets_dir()).unwrap();
+}
+
+#[test]
+fn unknown_field() {
+    let e = error_of("    arms: [", "    colour: 3,\n    arms: [");
+    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `hpirc` instead");
+}
+
+#[test]
+fn syntax_error_names_line_and_column() {
+    let e = error_of("radius: 0.04)]),", "radius: 0.04]),");
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:7:"), "{msg}");
+    assert!(matches!(e, SceneError::Syntax { line: 7, .. }), "{msg}");
+}
+
+#[test]
+fn nan_coordinate() {
+    let e = error_of("position: (0.4, 0.6, 0.8)", "position: (0.4, NaN, 0.8)");
+    assert_eq!(e.to_string(), "bad.ron:7:44: apples[0].position: must be finite, got (0.4, NaN, 0.8)");
+}
+
+#[test]
+fn non_positive_radius() {
+    let e = error_of("radius: 0.04", "radius: -0.04");
+    assert_eq!(e.to_string(), "bad.ron:7:79: apples[0].radius: must be > 0, got -0.04");
+    assert_eq!(e.field(), Some("apples[0].radius"));
+}
+
+#[test]
+fn apple_inside_the_trunk() {
+    let e = error_of("position: (0.4, 0.6, 0.8)", "position: (0.6, 0.92, 0.8)");
+    assert_eq!(
+        e.to_string(),
+        "bad.ron:7:44: apples[0].position: apple \"A\" is inside the trunk (branch 0): its centre is 0.020 m from the branch axis, radii add up to 0.090 m"
+    );
+}
+
+#[test]
+fn overlapping_arm_bases() {
+    let e = error_of("position: (1.2, 0.0, 0.5)", "position: (0.1, 0.0, 0.5)");
+    assert_eq!(e.to_string(), "bad.ron:4:43: arms[1].base.position: the arm bases overlap: they are 0.100 m apart, at least 0.3 m is needed");
+}
+
+#[test]
+fn missing_urdf() {
+    let e = error_of("(role: Search, base:", "(role: Search, urdf: \"urdf/nope.urdf\", base:");
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:4:30: arms[1].urdf: URDF file not found: "), "{msg}");
+    assert!(msg.ends_with("urdf/nope.urdf"), "{msg}");
+}
+
+#[test]
+fn hpirc_j_zero() {
+    let e = error_of("    arms: [", "    hpirc: (j: 0),\n    arms: [");
+    assert_eq!(e.to_string(), "bad.ron:2:17: hpirc.j: J (search-arm poses per blue apple) must be at least 1, got 0");
+}
+
+#[test]
+fn wrong_type() {
+    let e = error_of("radius: 0.04", "radius: \"big\"");
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:7:"), "{msg}");
+    assert!(msg.contains("Expected") && msg.contains("f64"), "{msg}");
+}
+
+#[test]
+fn two_grasp_arms() {
+    let e = error_of("(role: Search,", "(role: Grasp,");
+    assert_eq!(e.to_string(), "bad.ron:4:16: arms[1].role: a second Grasp arm: a scene has exactly one Grasp and one Search arm");
+}
+
+#[test]
+fn unknown_role() {
+    let e = error_of("(role: Search,", "(role: Picker,");
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:4:"), "{msg}");
+    assert!(msg.contains("Picker") && msg.contains("Grasp") && msg.contains("Search"), "{msg}");
+}
+
+#[test]
+fn zero_timestep() {
+    let e = error_of("    arms: [", "    simulation: (timestep_s: 0.0),\n    arms: [");
+    assert_eq!(e.to_string(), "bad.ron:2:34: simulation.timestep_s: must be > 0, got 0");
+}
+
+#[test]
+fn joint_count_must_match_the_urdf() {
+    let e = error_of("(role: Grasp, base: (position: (0.0, 0.0, 0.5)))", "(role: Grasp, base: (position: (0.0, 0.0, 0.5)), initial_joints: [0.0, 1.0, 2.0])");
+    assert_eq!(e.to_string(), "bad.ron:3:75: arms[0].initial_joints: has 3 values but urdf/ur5.urdf has 6 actuated joints");
+}
+
+#[test]
+fn missing_tree() {
+    let e = error_of("    tree: Explicit(branches: [(a: (0.6, 0.9, 0.0), b: (0.6, 0.9, 1.0), radius: 0.05)]),\n", "");
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:") && msg.contains("tree"), "{msg}");
+}
+
+#[test]
+fn camera_field_of_view_out_of_range() {
+    let e = error_of("(role: Search, base:", "(role: Search, camera: (hfov_deg: 200.0), base:");
+    assert_eq!(e.to_string(), "bad.ron:4:43: arms[1].camera.hfov_deg: must be between 0 and 180 degrees, got 200");
+}
+
+#[test]
+fn too_many_procedural_apples() {
+    let e = error_of(
+        r#"apples: Explicit([(label: "A", position: (0.4, 0.6, 0.8), radius: 0.04)]),"#,
+        "apples: Procedural(count: 500),",
+    );
+    let msg = e.to_string();
+    assert!(msg.starts_with("bad.ron:7:13: apples: only "), "{msg}");
+    assert!(msg.ends_with("of 500 apples fit on the tree without touching wood or each other"), "{msg}");
+}
