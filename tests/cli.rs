@@ -57,8 +57,17 @@ fn a_broken_scene_is_one_line_and_exit_status_2() {
     assert!(out.stdout.is_empty());
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
-    let expected = format!("error: {}:53:70: apples[0].radius: must be > 0, got -0.04", bad.display());
+    let (line, row) = text_lines_with(&bad, "radius: -0.04");
+    let col = row.find("-0.04").unwrap() + 1;
+    let expected = format!("error: {}:{line}:{col}: apples[0].radius: must be > 0, got -0.04", bad.display());
     assert_eq!(err.trim_end(), expected);
+}
+
+/// The 1-based number and text of the first line of a file containing `needle`.
+fn text_lines_with(path: &std::path::Path, needle: &str) -> (usize, String) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let (i, row) = text.lines().enumerate().find(|(_, l)| l.contains(needle)).unwrap();
+    (i + 1, row.to_owned())
 }
 
 #[test]

@@ -3,42 +3,64 @@
 
 mod common;
 
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::{ImpulseJoint, Velocity};
 use pomona::app::{RunOptions, SimClock, headless_app, step_ticks};
-use pomona::world::part_poses;
+use pomona::scene::layout::PartKind;
+use pomona::world::{Apple, part_poses};
 
-fn state_after(rel: &str, ticks: u64) -> Vec<(pomona::scene::layout::PartKind, [u32; 7])> {
+type State = Vec<(PartKind, [u32; 7])>;
+
+fn bits(poses: Vec<(PartKind, Vec3, Quat)>) -> State {
+    poses.into_iter().map(|(kind, t, r)| (kind, [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f32::to_bits))).collect()
+}
+
+/// Runs `ticks` ticks; with `drop_apples` every apple is cut from its stem after the first tick and
+/// thrown sideways, so that it falls, bounces and rolls: contact-rich motion, where any
+/// nondeterminism would show.
+fn run(rel: &str, ticks: u64, drop_apples: bool) -> (State, State) {
     let mut app = headless_app(common::scene(rel), RunOptions::default());
-    step_ticks(&mut app, ticks);
+    step_ticks(&mut app, 1);
+    if drop_apples {
+        let world = app.world_mut();
+        let mut apples: Vec<(Entity, usize)> = world.query::<(Entity, &Apple)>().iter(world).map(|(e, a)| (e, a.index)).collect();
+        apples.sort_by_key(|(_, i)| *i);
+        for (entity, i) in apples {
+            let side = Vec3::new((i as f32 * 1.7).sin(), (i as f32 * 2.3).cos(), 0.5) * 0.8;
+            world.entity_mut(entity).remove::<ImpulseJoint>().insert(Velocity { linear: side, angular: Vec3::new(1.0, -2.0, 0.5) });
+        }
+    }
+    let start = bits(part_poses(app.world_mut()));
+    step_ticks(&mut app, ticks - 1);
     assert_eq!(app.world().resource::<SimClock>().tick, ticks);
-    part_poses(app.world_mut())
-        .into_iter()
-        .map(|(kind, t, r)| (kind, [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f32::to_bits)))
-        .collect()
+    (start, bits(part_poses(app.world_mut())))
 }
 
 #[test]
 fn six_hundred_ticks_twice_give_identical_state() {
     for rel in ["scenes/lab.ron", "scenes/orchard.ron"] {
-        let a = state_after(rel, 600);
-        let b = state_after(rel, 600);
+        let (_, a) = run(rel, 600, false);
+        let (_, b) = run(rel, 600, false);
         assert!(a.len() > 10, "{rel}: only {} parts", a.len());
         assert_eq!(a, b, "{rel}: two runs diverged");
     }
 }
 
 #[test]
-fn the_simulation_really_moves() {
-    // A state comparison is only worth something if the state changes: apples settle on their
-    // stems, so their poses after 1 and 600 ticks differ, but only slightly (they hang).
-    let early = state_after("scenes/lab.ron", 1);
-    let late = state_after("scenes/lab.ron", 600);
-    assert_ne!(early, late);
+fn falling_bouncing_apples_are_deterministic() {
+    let (start, a) = run("scenes/orchard.ron", 600, true);
+    let (_, b) = run("scenes/orchard.ron", 600, true);
+    let moved = start.iter().zip(&a).filter(|(s, e)| s != e).count();
+    assert!(moved >= 24, "only {moved} parts moved: the apples did not fall");
+    assert_eq!(a, b, "two runs of falling apples diverged");
+}
+
+#[test]
+fn apples_on_their_stems_hang_still() {
     let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
     let start = part_poses(app.world_mut());
     step_ticks(&mut app, 600);
-    let end = part_poses(app.world_mut());
-    for ((kind, t0, _), (_, t1, _)) in start.iter().zip(&end) {
-        assert!(t0.distance(*t1) < 0.01, "{kind:?} moved {} m", t0.distance(*t1));
-        assert!(t1.is_finite());
+    for ((kind, t0, _), (_, t1, _)) in start.iter().zip(&part_poses(app.world_mut())) {
+        assert!(t0.distance(*t1) < 0.001, "{kind:?} moved {} m", t0.distance(*t1));
     }
 }

@@ -71,7 +71,7 @@ fn the_base_scene_of_the_malformed_cases_is_valid() {
 #[test]
 fn unknown_field() {
     let e = error_of("    arms: [", "    colour: 3,\n    arms: [");
-    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `hpirc` instead");
+    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, or `hpirc` instead");
 }
 
 #[test]
@@ -85,13 +85,13 @@ fn syntax_error_names_line_and_column() {
 #[test]
 fn nan_coordinate() {
     let e = error_of("position: (0.4, 0.6, 0.8)", "position: (0.4, NaN, 0.8)");
-    assert_eq!(e.to_string(), "bad.ron:7:44: apples[0].position: must be finite, got (0.4, NaN, 0.8)");
+    assert_eq!(e.to_string(), "bad.ron:7:46: apples[0].position: must be finite, got (0.4, NaN, 0.8)");
 }
 
 #[test]
 fn non_positive_radius() {
     let e = error_of("radius: 0.04", "radius: -0.04");
-    assert_eq!(e.to_string(), "bad.ron:7:79: apples[0].radius: must be > 0, got -0.04");
+    assert_eq!(e.to_string(), "bad.ron:7:71: apples[0].radius: must be > 0, got -0.04");
     assert_eq!(e.field(), Some("apples[0].radius"));
 }
 
@@ -100,14 +100,14 @@ fn apple_inside_the_trunk() {
     let e = error_of("position: (0.4, 0.6, 0.8)", "position: (0.6, 0.92, 0.8)");
     assert_eq!(
         e.to_string(),
-        "bad.ron:7:44: apples[0].position: apple \"A\" is inside the trunk (branch 0): its centre is 0.020 m from the branch axis, radii add up to 0.090 m"
+        "bad.ron:7:46: apples[0].position: apple \"A\" is inside the trunk (branch 0): its centre is 0.020 m from the branch axis, radii add up to 0.090 m"
     );
 }
 
 #[test]
 fn overlapping_arm_bases() {
     let e = error_of("position: (1.2, 0.0, 0.5)", "position: (0.1, 0.0, 0.5)");
-    assert_eq!(e.to_string(), "bad.ron:4:43: arms[1].base.position: the arm bases overlap: they are 0.100 m apart, at least 0.3 m is needed");
+    assert_eq!(e.to_string(), "bad.ron:4:41: arms[1].base.position: the arm bases overlap: they are 0.100 m apart, at least 0.3 m is needed");
 }
 
 #[test]
@@ -121,15 +121,13 @@ fn missing_urdf() {
 #[test]
 fn hpirc_j_zero() {
     let e = error_of("    arms: [", "    hpirc: (j: 0),\n    arms: [");
-    assert_eq!(e.to_string(), "bad.ron:2:17: hpirc.j: J (search-arm poses per blue apple) must be at least 1, got 0");
+    assert_eq!(e.to_string(), "bad.ron:2:16: hpirc.j: J (search-arm poses per blue apple) must be at least 1, got 0");
 }
 
 #[test]
-fn wrong_type() {
+fn wrong_type_names_the_field() {
     let e = error_of("radius: 0.04", "radius: \"big\"");
-    let msg = e.to_string();
-    assert!(msg.starts_with("bad.ron:7:"), "{msg}");
-    assert!(msg.contains("Expected") && msg.contains("f64"), "{msg}");
+    assert_eq!(e.to_string(), "bad.ron:7:70: radius: Expected float");
 }
 
 #[test]
@@ -149,13 +147,13 @@ fn unknown_role() {
 #[test]
 fn zero_timestep() {
     let e = error_of("    arms: [", "    simulation: (timestep_s: 0.0),\n    arms: [");
-    assert_eq!(e.to_string(), "bad.ron:2:34: simulation.timestep_s: must be > 0, got 0");
+    assert_eq!(e.to_string(), "bad.ron:2:30: simulation.timestep_s: must be > 0, got 0");
 }
 
 #[test]
 fn joint_count_must_match_the_urdf() {
     let e = error_of("(role: Grasp, base: (position: (0.0, 0.0, 0.5)))", "(role: Grasp, base: (position: (0.0, 0.0, 0.5)), initial_joints: [0.0, 1.0, 2.0])");
-    assert_eq!(e.to_string(), "bad.ron:3:75: arms[0].initial_joints: has 3 values but urdf/ur5.urdf has 6 actuated joints");
+    assert_eq!(e.to_string(), "bad.ron:3:74: arms[0].initial_joints: has 3 values but urdf/ur5.urdf has 6 actuated joints");
 }
 
 #[test]
@@ -172,12 +170,25 @@ fn camera_field_of_view_out_of_range() {
 }
 
 #[test]
+fn procedural_apples_need_thin_branches() {
+    let e = error_of(
+        r#"apples: Explicit([(label: "A", position: (0.4, 0.6, 0.8), radius: 0.04)]),"#,
+        "apples: Procedural(count: 5),",
+    );
+    assert_eq!(e.to_string(), "bad.ron:7:13: apples: the tree has no branch thin enough to hang apples on");
+}
+
+#[test]
 fn too_many_procedural_apples() {
     let e = error_of(
         r#"apples: Explicit([(label: "A", position: (0.4, 0.6, 0.8), radius: 0.04)]),"#,
         "apples: Procedural(count: 500),",
     );
-    let msg = e.to_string();
+    let text_with_twig = GOOD.replacen("radius: 0.05)]", "radius: 0.05), (a: (0.6, 0.9, 1.0), b: (0.9, 0.9, 1.0), radius: 0.01)]", 1);
+    let text = text_with_twig.replacen(r#"apples: Explicit([(label: "A", position: (0.4, 0.6, 0.8), radius: 0.04)]),"#, "apples: Procedural(count: 500),", 1);
+    let e2 = load_scene_str(&text, "bad.ron", &default_assets_dir()).unwrap_err();
+    assert!(e.to_string().contains("no branch thin enough"));
+    let msg = e2.to_string();
     assert!(msg.starts_with("bad.ron:7:13: apples: only "), "{msg}");
-    assert!(msg.ends_with("of 500 apples fit on the tree without touching wood or each other"), "{msg}");
+    assert!(msg.ends_with(" of 500 apples fit on the tree without touching wood or each other"), "{msg}");
 }

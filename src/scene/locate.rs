@@ -242,8 +242,8 @@ mod tests {
     fn finds_nested_fields_and_list_items() {
         let at = |p: &[PathSeg]| locate(TEXT, p).map(|t| (t.line, t.col));
         assert_eq!(at(&[Field("name")]), Some((4, 11)));
-        assert_eq!(at(&[Field("arms"), Index(1), Field("base"), Field("position")]), Some((7, 57)));
-        assert_eq!(at(&[Field("apples"), Index(1), Field("radius")]), Some((11, 67)));
+        assert_eq!(at(&[Field("arms"), Index(1), Field("base"), Field("position")]), Some((7, 52)));
+        assert_eq!(at(&[Field("apples"), Index(1), Field("radius")]), Some((11, 57)));
         assert_eq!(at(&[Field("tree"), Field("seed")]), Some((13, 41)));
     }
 

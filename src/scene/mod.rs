@@ -59,12 +59,25 @@ fn ron_options() -> ron::Options {
 
 /// Parses scene text without validating it.
 pub fn parse_scene(text: &str, file: &str) -> Result<SceneSpec, SceneError> {
-    ron_options().from_str(text).map_err(|e| SceneError::Syntax {
-        file: file.to_owned(),
-        line: e.span.start.line,
-        col: e.span.start.col,
-        message: e.code.to_string(),
+    ron_options().from_str(text).map_err(|e| {
+        let (line, col) = (e.span.start.line, e.span.start.col);
+        let message = match field_before(text, line, col) {
+            Some(field) => format!("{field}: {}", e.code),
+            None => e.code.to_string(),
+        };
+        SceneError::Syntax { file: file.to_owned(), line, col, message }
     })
+}
+
+/// The field name written just before a position (`radius:` in `radius: "big"`), if any: RON's
+/// errors give the position of a bad value but not the field it belongs to.
+fn field_before(text: &str, line: usize, col: usize) -> Option<&str> {
+    let row = text.lines().nth(line.checked_sub(1)?)?;
+    let before = row.get(..row.char_indices().nth(col.saturating_sub(1)).map_or(row.len(), |(i, _)| i))?;
+    let key = before.trim_end().strip_suffix(':')?.trim_end();
+    let start = key.rfind(|c: char| !(c.is_alphanumeric() || c == '_')).map_or(0, |i| i + 1);
+    let name = &key[start..];
+    (!name.is_empty() && !name.starts_with(|c: char| c.is_ascii_digit())).then_some(name)
 }
 
 /// Writes a scene as RON text that `parse_scene` reads back to the same value.
