@@ -112,7 +112,7 @@ fn pose_to_affine(pose: &urdf_rs::Pose) -> DAffine3 {
     let [roll, pitch, yaw] = pose.rpy.0;
     // URDF: fixed-axis roll about X, then pitch about Y, then yaw about Z, i.e. Rz·Ry·Rx.
     DAffine3::from_rotation_translation(
-        glam::DMat3::from_quat(DQuat::from_euler(EulerRot::ZYX, yaw, pitch, roll)),
+        DQuat::from_euler(EulerRot::ZYX, yaw, pitch, roll),
         DVec3::new(x, y, z),
     )
 }
@@ -295,5 +295,70 @@ impl RobotModel {
         }
         path.reverse();
         path
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO_LINKS: &str = r#"<robot name="r">
+  <link name="base"/>
+  <link name="arm"><collision><geometry><cylinder radius="0.05" length="0.3"/></geometry></collision></link>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="arm"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+</robot>"#;
+
+    fn load(text: &str) -> Result<RobotModel, RobotError> {
+        RobotModel::from_urdf_str(text, "r.urdf", Path::new("."), Path::new("assets"))
+    }
+
+    #[test]
+    fn loads_a_small_chain() {
+        let m = load(TWO_LINKS).unwrap();
+        assert_eq!(m.links[m.root].name, "base");
+        assert_eq!(m.actuated_joints(), vec![0]);
+        assert_eq!(m.links[1].collisions[0].geometry, LinkGeometry::Cylinder { radius: 0.05, length: 0.3 });
+    }
+
+    #[test]
+    fn unknown_link_names_the_joint_and_link() {
+        let e = load(&TWO_LINKS.replace(r#"<parent link="base"/>"#, r#"<parent link="bsae"/>"#)).unwrap_err();
+        assert_eq!(e.to_string(), "r.urdf: joint \"j1\": its parent link \"bsae\" is not defined");
+    }
+
+    #[test]
+    fn missing_joint_parent_is_an_error() {
+        let e = load(&TWO_LINKS.replace(r#"<parent link="base"/>"#, "")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.starts_with("r.urdf: cannot read the URDF: ") && msg.contains("parent"), "{msg}");
+    }
+
+    #[test]
+    fn bad_number_is_an_error() {
+        let e = load(&TWO_LINKS.replace(r#"xyz="0 0 0.1""#, r#"xyz="0 0 zero""#)).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.starts_with("r.urdf: cannot read the URDF: "), "{msg}");
+        let e = load(&TWO_LINKS.replace(r#"radius="0.05""#, r#"radius="-0.05""#)).unwrap_err();
+        assert_eq!(e.to_string(), "r.urdf: link \"arm\": cylinder radius must be > 0, got -0.05");
+        let e = load(&TWO_LINKS.replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#)).unwrap_err();
+        assert_eq!(e.to_string(), "r.urdf: joint \"j1\": axis must be a non-zero vector, got (0, 0, 0)");
+    }
+
+    #[test]
+    fn a_second_root_is_an_error() {
+        let e = load(&TWO_LINKS.replace(r#"<link name="base"/>"#, r#"<link name="base"/><link name="stray"/>"#)).unwrap_err();
+        assert_eq!(e.to_string(), "r.urdf: expected one root link, found 2: base, stray");
+    }
+
+    #[test]
+    fn package_paths_resolve_against_assets() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let found = resolve_mesh_path("package://ur_description/urdf/ur5.urdf", Path::new("/nowhere"), &assets);
+        assert_eq!(found, Some(assets.join("urdf/ur5.urdf")));
+        assert_eq!(resolve_mesh_path("package://x/missing.stl", Path::new("/nowhere"), &assets), None);
     }
 }

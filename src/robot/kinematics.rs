@@ -1,0 +1,479 @@
+//! Forward kinematics along a URDF chain, the analytic inverse kinematics of the Universal Robots
+//! family, and damped-least-squares numeric IK for any other serial chain. Pure: no Bevy.
+
+use glam::{DAffine3, DQuat, DVec3};
+
+use super::model::{JointKind, RobotError, RobotModel};
+
+/// Why an IK target has no answer. Never NaN, never a panic.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum IkError {
+    #[error("the target is not a finite pose")]
+    BadTarget,
+    #[error("the target is out of reach: the wrist centre is {distance:.3} m from the shoulder, reach is {reach:.3} m")]
+    OutOfReach { distance: f64, reach: f64 },
+    #[error("no configuration reaches the target (it lies in the arm's own dead zone or a wrist singularity)")]
+    NoSolution,
+    #[error("solutions exist but every one of them breaks a joint limit")]
+    OutsideLimits,
+    #[error("numeric IK did not converge: {position_error:.2e} m, {orientation_error:.2e} rad left")]
+    NotConverged { position_error: f64, orientation_error: f64 },
+}
+
+/// A serial chain from the model's root to one link: the joints on the way, and which of them move.
+#[derive(Clone, Debug)]
+pub struct Chain {
+    /// Fixed or moving joints from the root to the tip, in order: (origin, axis, kind).
+    steps: Vec<(DAffine3, DVec3, JointKind)>,
+    /// Position limits of the moving joints, in chain order.
+    pub limits: Vec<(f64, f64)>,
+    /// Speed limits of the moving joints, rad/s or m/s.
+    pub velocities: Vec<f64>,
+    /// Names of the moving joints.
+    pub joint_names: Vec<String>,
+    /// The tip link.
+    pub tip: String,
+}
+
+impl Chain {
+    /// The chain from the root to the link named `tip`.
+    pub fn new(model: &RobotModel, tip: &str) -> Result<Self, RobotError> {
+        let tip_index = model.link(tip)?;
+        let mut chain = Chain { steps: Vec::new(), limits: Vec::new(), velocities: Vec::new(), joint_names: Vec::new(), tip: tip.to_owned() };
+        for j in model.path_to(tip_index) {
+            let joint = &model.joints[j];
+            chain.steps.push((joint.origin, joint.axis, joint.kind));
+            if joint.is_actuated() {
+                chain.limits.push((joint.lower, joint.upper));
+                chain.velocities.push(joint.velocity);
+                chain.joint_names.push(joint.name.clone());
+            }
+        }
+        Ok(chain)
+    }
+
+    /// Number of moving joints.
+    pub fn dof(&self) -> usize {
+        self.limits.len()
+    }
+
+    /// The tip's pose in the root frame at joint positions `q` (one per moving joint).
+    pub fn forward(&self, q: &[f64]) -> DAffine3 {
+        let mut pose = DAffine3::IDENTITY;
+        let mut qi = q.iter();
+        for (origin, axis, kind) in &self.steps {
+            pose *= *origin;
+            match kind {
+                JointKind::Revolute | JointKind::Continuous => pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0)),
+                JointKind::Prismatic => pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0)),
+                JointKind::Fixed => {}
+            }
+        }
+        pose
+    }
+
+    /// The tip pose and the geometric Jacobian (rows: linear x y z, angular x y z) at `q`.
+    fn jacobian(&self, q: &[f64]) -> (DAffine3, Vec<[f64; 6]>) {
+        let mut pose = DAffine3::IDENTITY;
+        let mut frames = Vec::with_capacity(q.len());
+        let mut qi = q.iter();
+        for (origin, axis, kind) in &self.steps {
+            pose *= *origin;
+            match kind {
+                JointKind::Revolute | JointKind::Continuous => {
+                    frames.push((pose.translation, pose.matrix3 * *axis, true));
+                    pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0));
+                }
+                JointKind::Prismatic => {
+                    frames.push((pose.translation, pose.matrix3 * *axis, false));
+                    pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0));
+                }
+                JointKind::Fixed => {}
+            }
+        }
+        let tip = pose.translation;
+        let columns = frames
+            .into_iter()
+            .map(|(o, z, revolute)| {
+                if revolute {
+                    let v = z.cross(tip - o);
+                    [v.x, v.y, v.z, z.x, z.y, z.z]
+                } else {
+                    [z.x, z.y, z.z, 0.0, 0.0, 0.0]
+                }
+            })
+            .collect();
+        (pose, columns)
+    }
+
+    /// Whether every joint of `q` is within its limits (with a tolerance for rounding).
+    pub fn within_limits(&self, q: &[f64]) -> bool {
+        q.iter().zip(&self.limits).all(|(v, (lo, hi))| *v >= lo - 1e-9 && *v <= hi + 1e-9)
+    }
+}
+
+/// Position and orientation error between two poses: metres, radians.
+pub fn pose_error(a: &DAffine3, b: &DAffine3) -> (f64, f64) {
+    let dp = (a.translation - b.translation).length();
+    let rel = DQuat::from_mat3(&(a.matrix3.transpose() * b.matrix3)).normalize();
+    // atan2 keeps full precision for tiny angles, where acos(w) would round to zero.
+    (dp, 2.0 * rel.xyz().length().atan2(rel.w.abs()))
+}
+
+/// Position (m) and rotation-vector (rad) error taking `current` to `target`, in the root frame.
+fn twist_error(current: &DAffine3, target: &DAffine3) -> [f64; 6] {
+    let dp = target.translation - current.translation;
+    let rel = DQuat::from_mat3(&(target.matrix3 * current.matrix3.transpose())).normalize();
+    let rel = if rel.w < 0.0 { -rel } else { rel };
+    let s = rel.xyz().length();
+    let w = if s < 1e-300 { DVec3::ZERO } else { rel.xyz() * (2.0 * s.atan2(rel.w) / s) };
+    [dp.x, dp.y, dp.z, w.x, w.y, w.z]
+}
+
+/// Damped-least-squares numeric IK from `seed`: works for any chain; slower than the analytic
+/// solver and finds one solution, not all.
+pub fn numeric_ik(chain: &Chain, target: &DAffine3, seed: &[f64]) -> Result<Vec<f64>, IkError> {
+    if !(target.translation.is_finite() && target.matrix3.is_finite()) {
+        return Err(IkError::BadTarget);
+    }
+    let mut q = seed.to_vec();
+    let mut last = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..500 {
+        let (pose, jac) = chain.jacobian(&q);
+        last = pose_error(&pose, target);
+        if last.0 < 1e-10 && last.1 < 1e-10 {
+            return if chain.within_limits(&q) { Ok(q) } else { Err(IkError::OutsideLimits) };
+        }
+        let e = twist_error(&pose, target);
+        // Damping shrinks with the error: robust far from the target, fast (Gauss–Newton) near it.
+        let err2: f64 = e.iter().map(|v| v * v).sum();
+        let lambda2 = 2.5e-3 * err2.min(1.0) + 1e-12;
+        // Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e
+        let mut jjt = [[0.0; 6]; 6];
+        for (r, row) in jjt.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = jac.iter().map(|col| col[r] * col[c]).sum::<f64>() + if r == c { lambda2 } else { 0.0 };
+            }
+        }
+        let Some(y) = solve6(jjt, e) else { break };
+        for (qi, col) in q.iter_mut().zip(&jac) {
+            *qi += col.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+        }
+        for (qi, (lo, hi)) in q.iter_mut().zip(&chain.limits) {
+            *qi = qi.clamp(*lo, *hi);
+        }
+    }
+    Err(IkError::NotConverged { position_error: last.0, orientation_error: last.1 })
+}
+
+/// Solves a 6×6 linear system by Gaussian elimination with partial pivoting.
+fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
+    for col in 0..6 {
+        let pivot = (col..6).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-300 {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        for row in col + 1..6 {
+            let f = a[row][col] / a[col][col];
+            for k in col..6 {
+                a[row][k] -= f * a[col][k];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 6];
+    for row in (0..6).rev() {
+        let s: f64 = (row + 1..6).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    Some(x)
+}
+
+/// Denavit–Hartenberg parameters of a UR arm (α = π/2, 0, 0, π/2, −π/2, 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UrDh {
+    pub d1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub d4: f64,
+    pub d5: f64,
+    pub d6: f64,
+}
+
+impl UrDh {
+    /// The published UR5 parameters.
+    pub const UR5: UrDh = UrDh { d1: 0.089159, a2: -0.425, a3: -0.39225, d4: 0.10915, d5: 0.09465, d6: 0.0823 };
+
+    /// Frame 6 (the flange) in the DH base frame.
+    pub fn forward(&self, q: &[f64; 6]) -> DAffine3 {
+        use std::f64::consts::FRAC_PI_2;
+        let alpha = [FRAC_PI_2, 0.0, 0.0, FRAC_PI_2, -FRAC_PI_2, 0.0];
+        let a = [0.0, self.a2, self.a3, 0.0, 0.0, 0.0];
+        let d = [self.d1, 0.0, 0.0, self.d4, self.d5, self.d6];
+        (0..6).fold(DAffine3::IDENTITY, |t, i| t * dh_transform(q[i], d[i], a[i], alpha[i]))
+    }
+
+    /// Shoulder-to-wrist reach: |a2| + |a3| plus the wrist offsets.
+    pub fn reach(&self) -> f64 {
+        self.a2.abs() + self.a3.abs() + self.d5.abs() + self.d6.abs()
+    }
+
+    /// All joint solutions (up to 8, angles in (−π, π]) putting frame 6 at `t` (DH base frame).
+    ///
+    /// The classic decomposition (Hawkins 2013): θ1 from the wrist point's offset d4 from the arm
+    /// plane, θ5 from the flange's height along joint 2's axis, θ6 from the flange orientation,
+    /// then θ2, θ3, θ4 as a planar three-link problem.
+    pub fn solve(&self, t: &DAffine3) -> Result<Vec<[f64; 6]>, IkError> {
+        let UrDh { d1, a2, a3, d4, d5, d6 } = *self;
+        let (n, o, z, p) = (t.matrix3.x_axis, t.matrix3.y_axis, t.matrix3.z_axis, t.translation);
+        let p05 = p - z * d6;
+        let r = p05.truncate().length();
+        if r < d4.abs() {
+            return Err(IkError::NoSolution);
+        }
+        let psi = p05.y.atan2(p05.x);
+        let phi = (d4 / r).clamp(-1.0, 1.0).asin();
+        let mut solutions = Vec::with_capacity(8);
+        let mut out_of_reach = None;
+        for th1 in [psi + phi, psi + std::f64::consts::PI - phi] {
+            let (s1, c1) = th1.sin_cos();
+            let c5 = ((p.x * s1 - p.y * c1 - d4) / d6).clamp(-1.0, 1.0);
+            for th5 in [c5.acos(), -c5.acos()] {
+                let s5 = th5.sin();
+                if s5.abs() < 1e-10 {
+                    continue; // wrist singularity: θ6 is not determined
+                }
+                let th6 = ((-o.x * s1 + o.y * c1) / s5).atan2((n.x * s1 - n.y * c1) / s5);
+                // T14 = T01⁻¹ · T06 · T56⁻¹ · T45⁻¹
+                let t01 = dh_transform(th1, d1, 0.0, std::f64::consts::FRAC_PI_2);
+                let t45 = dh_transform(th5, d5, 0.0, -std::f64::consts::FRAC_PI_2);
+                let t56 = dh_transform(th6, d6, 0.0, 0.0);
+                let t14 = t01.inverse() * *t * t56.inverse() * t45.inverse();
+                let (px, py) = (t14.translation.x, t14.translation.y);
+                let c3 = (px * px + py * py - a2 * a2 - a3 * a3) / (2.0 * a2 * a3);
+                if c3.abs() > 1.0 + 1e-12 {
+                    out_of_reach.get_or_insert((px * px + py * py).sqrt());
+                    continue;
+                }
+                let c3 = c3.clamp(-1.0, 1.0);
+                for th3 in [c3.acos(), -c3.acos()] {
+                    let th2 = py.atan2(px) - (a3 * th3.sin()).atan2(a2 + a3 * th3.cos());
+                    let th234 = t14.matrix3.x_axis.y.atan2(t14.matrix3.x_axis.x);
+                    let th4 = th234 - th2 - th3;
+                    solutions.push([th1, th2, th3, th4, th5, th6].map(wrap_pi));
+                }
+            }
+        }
+        if solutions.is_empty() {
+            return Err(match out_of_reach {
+                Some(distance) => IkError::OutOfReach { distance, reach: a2.abs() + a3.abs() },
+                None => IkError::NoSolution,
+            });
+        }
+        Ok(solutions)
+    }
+}
+
+fn dh_transform(theta: f64, d: f64, a: f64, alpha: f64) -> DAffine3 {
+    DAffine3::from_rotation_z(theta) * DAffine3::from_translation(DVec3::new(a, 0.0, d)) * DAffine3::from_rotation_x(alpha)
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
+}
+
+/// The representative of angle `a` (mod 2π) within `[lo, hi]` nearest to `near`, if any.
+fn nearest_within(a: f64, lo: f64, hi: f64, near: f64) -> Option<f64> {
+    let tau = std::f64::consts::TAU;
+    let k = ((near - a) / tau).round();
+    [k - 1.0, k, k + 1.0]
+        .into_iter()
+        .map(|k| a + k * tau)
+        .filter(|v| *v >= lo - 1e-9 && *v <= hi + 1e-9)
+        .min_by(|x, y| (x - near).abs().total_cmp(&(y - near).abs()))
+        .map(|v| v.clamp(lo, hi))
+}
+
+/// Analytic IK for a URDF chain built like a UR arm. The URDF's root and tip frames differ from
+/// the DH base and flange frames by fixed transforms, found once from the model:
+/// `chain.forward(q) = base · dh.forward(q) · tip`. In the UR URDFs (ur_description's layout,
+/// which `assets/urdf/ur5.urdf` follows) `base` is a half turn about Z, so the zero-pose flange
+/// at (−0.81725, −0.19145, −0.005491) in the DH frame sits at (+0.81725, +0.19145, −0.005491) in
+/// the URDF's base_link frame; `tip` is the identity for `tool0` and the TCP offset for `tcp`.
+#[derive(Clone, Debug)]
+pub struct UrIk {
+    pub dh: UrDh,
+    base: DAffine3,
+    tip: DAffine3,
+}
+
+impl UrIk {
+    /// Recognises a UR-like chain: six revolute joints in the ur_description layout whose forward
+    /// kinematics agree with the DH model at random configurations. `None` otherwise.
+    pub fn for_chain(chain: &Chain) -> Option<Self> {
+        if chain.dof() != 6 || chain.steps.iter().any(|s| s.2 == JointKind::Prismatic) {
+            return None;
+        }
+        let moving: Vec<usize> = (0..chain.steps.len()).filter(|&i| chain.steps[i].2 != JointKind::Fixed).collect();
+        let o = |i: usize| chain.steps[moving[i]].0.translation;
+        // The tip's offset along joint 6's axis (in joint 6's frame) plays the role of d6.
+        let after6 = chain.steps[moving[5] + 1..].iter().fold(DAffine3::IDENTITY, |t, s| t * s.0);
+        let d6 = after6.translation.dot(chain.steps[moving[5]].1);
+        let dh = UrDh { d1: o(0).z, a2: -o(2).z, a3: -o(3).z, d4: o(1).y + o(2).y + o(4).y, d5: o(5).z, d6 };
+        if d6.abs() < 1e-6 || dh.a2.abs() < 1e-6 || dh.a3.abs() < 1e-6 {
+            return None;
+        }
+        let probes: [[f64; 6]; 4] = [[0.3, -1.1, 0.7, -0.4, 1.2, 0.5], [-2.0, 0.4, -1.9, 2.2, -0.6, 1.7], [1.0, 2.0, 1.5, -1.0, 0.3, -2.5], [0.0; 6]];
+        for quarter in 0..4 {
+            let base = DAffine3::from_rotation_z(quarter as f64 * std::f64::consts::FRAC_PI_2);
+            let tip = (base * dh.forward(&[0.0; 6])).inverse() * chain.forward(&[0.0; 6]);
+            let agrees = probes.iter().all(|q| {
+                let (dp, dr) = pose_error(&chain.forward(q), &(base * dh.forward(q) * tip));
+                dp < 1e-9 && dr < 1e-9
+            });
+            if agrees {
+                return Some(UrIk { dh, base, tip });
+            }
+        }
+        None
+    }
+
+    /// Every joint solution (up to 8) putting the chain's tip at `target` (root frame), each
+    /// wrapped into the joint limits as near `near` as the limits allow; solutions that no
+    /// wrapping brings within the limits are dropped.
+    pub fn solve_all(&self, chain: &Chain, target: &DAffine3, near: &[f64]) -> Result<Vec<[f64; 6]>, IkError> {
+        if !(target.translation.is_finite() && target.matrix3.is_finite()) || (target.matrix3.determinant() - 1.0).abs() > 1e-6 {
+            return Err(IkError::BadTarget);
+        }
+        let flange = self.base.inverse() * *target * self.tip.inverse();
+        let raw = self.dh.solve(&flange)?;
+        let wrapped: Vec<[f64; 6]> = raw
+            .iter()
+            .filter_map(|sol| {
+                let mut q = [0.0; 6];
+                for i in 0..6 {
+                    let (lo, hi) = chain.limits[i];
+                    q[i] = nearest_within(sol[i], lo, hi, near.get(i).copied().unwrap_or(0.0))?;
+                }
+                Some(q)
+            })
+            .collect();
+        if wrapped.is_empty() { Err(IkError::OutsideLimits) } else { Ok(wrapped) }
+    }
+}
+
+/// The inverse kinematics of one chain: analytic where the chain is a UR arm, numeric otherwise.
+#[derive(Clone, Debug)]
+pub struct ArmKinematics {
+    pub chain: Chain,
+    pub analytic: Option<UrIk>,
+}
+
+impl ArmKinematics {
+    pub fn new(model: &RobotModel, tip: &str) -> Result<Self, RobotError> {
+        let chain = Chain::new(model, tip)?;
+        let analytic = UrIk::for_chain(&chain);
+        Ok(Self { chain, analytic })
+    }
+
+    /// The solution nearest `current` (in summed joint distance) putting the tip at `target`.
+    pub fn solve_nearest(&self, target: &DAffine3, current: &[f64]) -> Result<Vec<f64>, IkError> {
+        match &self.analytic {
+            Some(ur) => {
+                let solutions = ur.solve_all(&self.chain, target, current)?;
+                let distance = |q: &[f64; 6]| q.iter().zip(current).map(|(a, b)| (a - b).abs()).sum::<f64>();
+                let best = solutions.into_iter().min_by(|a, b| distance(a).total_cmp(&distance(b))).expect("solve_all returns at least one");
+                Ok(best.to_vec())
+            }
+            None => numeric_ik(&self.chain, target, current),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use std::path::Path;
+
+    fn ur5(urdf: &str, tip: &str) -> ArmKinematics {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf").join(urdf), &assets).unwrap();
+        ArmKinematics::new(&model, tip).unwrap()
+    }
+
+    #[test]
+    fn zero_pose_flange_matches_the_published_dh_model() {
+        let dh = UrDh::UR5.forward(&[0.0; 6]).translation;
+        assert!((dh - DVec3::new(-0.81725, -0.19145, -0.005491)).length() < 1e-9, "DH {dh}");
+        let arm = ur5("ur5.urdf", "tool0");
+        let urdf = arm.chain.forward(&[0.0; 6]).translation;
+        // base_link is the DH base turned by pi about Z.
+        assert!((urdf - DVec3::new(0.81725, 0.19145, -0.005491)).length() < 1e-9, "URDF {urdf}");
+        let ur = arm.analytic.as_ref().expect("the UR5 URDF is recognised as a UR arm");
+        assert_eq!(ur.dh, UrDh { d6: 0.0823, ..UrDh::UR5 });
+    }
+
+    fn random_q(rng: &mut ChaCha8Rng, chain: &Chain) -> [f64; 6] {
+        std::array::from_fn(|i| rng.random_range(chain.limits[i].0..chain.limits[i].1))
+    }
+
+    #[test]
+    fn fk_ik_fk_round_trip_over_ten_thousand_configurations() {
+        for (urdf, tip) in [("ur5.urdf", "tool0"), ("ur5_gripper.urdf", "tcp")] {
+            let arm = ur5(urdf, tip);
+            let ur = arm.analytic.as_ref().unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(42);
+            let (mut worst_p, mut worst_r, mut total) = (0.0f64, 0.0f64, 0usize);
+            for _ in 0..10_000 {
+                let q = random_q(&mut rng, &arm.chain);
+                let target = arm.chain.forward(&q);
+                let solutions = ur.solve_all(&arm.chain, &target, &q).unwrap_or_else(|e| panic!("{q:?}: {e}"));
+                assert!(!solutions.is_empty() && solutions.len() <= 8);
+                total += solutions.len();
+                for sol in &solutions {
+                    assert!(arm.chain.within_limits(sol), "{sol:?} outside limits");
+                    let (dp, dr) = pose_error(&arm.chain.forward(sol), &target);
+                    worst_p = worst_p.max(dp);
+                    worst_r = worst_r.max(dr);
+                }
+                // The nearest solution is the configuration we started from.
+                let nearest = arm.solve_nearest(&target, &q).unwrap();
+                let dq: f64 = nearest.iter().zip(&q).map(|(a, b)| (a - b).abs()).sum();
+                assert!(dq < 1e-6, "nearest solution {nearest:?} is not {q:?}");
+            }
+            assert!(worst_p < 1e-6 && worst_r < 1e-6, "{urdf}: worst error {worst_p:e} m, {worst_r:e} rad");
+            assert!(total > 60_000, "{urdf}: only {total} solutions for 10,000 targets");
+        }
+    }
+
+    #[test]
+    fn targets_beyond_reach_fail_cleanly() {
+        let arm = ur5("ur5.urdf", "tool0");
+        for distance in [0.95, 1.2, 5.0] {
+            let target = DAffine3::from_translation(DVec3::new(distance, 0.3, 0.2));
+            let err = arm.solve_nearest(&target, &[0.0; 6]).unwrap_err();
+            assert!(matches!(err, IkError::OutOfReach { .. } | IkError::NoSolution), "{distance}: {err:?}");
+        }
+        let nan = DAffine3::from_translation(DVec3::new(f64::NAN, 0.0, 0.0));
+        assert_eq!(arm.solve_nearest(&nan, &[0.0; 6]), Err(IkError::BadTarget));
+    }
+
+    #[test]
+    fn numeric_ik_agrees_with_the_analytic_solver() {
+        let arm = ur5("ur5_gripper.urdf", "tcp");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..200 {
+            let q = random_q(&mut rng, &arm.chain);
+            let seed: Vec<f64> = q.iter().map(|v| v + rng.random_range(-0.2..0.2)).collect();
+            let target = arm.chain.forward(&q);
+            let sol = numeric_ik(&arm.chain, &target, &seed).unwrap();
+            let (dp, dr) = pose_error(&arm.chain.forward(&sol), &target);
+            assert!(dp < 1e-8 && dr < 1e-8, "{dp} {dr}");
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! The arms: URDF models, kinematics (pure), and the Bevy plugin that drives link bodies.
+
+pub mod kinematics;
+pub mod model;
