@@ -6,6 +6,7 @@
 
 pub mod app;
 pub mod metrics;
+pub mod motion;
 pub mod robot;
 pub mod rng;
 pub mod scene;

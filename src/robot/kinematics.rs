@@ -112,6 +112,25 @@ impl Chain {
     }
 }
 
+/// The pose of every link of `model` in its root frame, with `q` in the order of
+/// [`RobotModel::actuated_joints`].
+pub fn link_poses(model: &RobotModel, q: &[f64]) -> Vec<DAffine3> {
+    let mut position = vec![None; model.joints.len()];
+    for (k, j) in model.actuated_joints().into_iter().enumerate() {
+        position[j] = Some(k);
+    }
+    let mut poses = vec![DAffine3::IDENTITY; model.links.len()];
+    let mut stack = vec![model.root];
+    while let Some(link) = stack.pop() {
+        for (j, joint) in model.joints.iter().enumerate().filter(|(_, joint)| joint.parent_link == link) {
+            let qj = position[j].and_then(|k| q.get(k)).copied().unwrap_or(0.0);
+            poses[joint.child_link] = poses[link] * joint.transform(qj);
+            stack.push(joint.child_link);
+        }
+    }
+    poses
+}
+
 /// Position and orientation error between two poses: metres, radians.
 pub fn pose_error(a: &DAffine3, b: &DAffine3) -> (f64, f64) {
     let dp = (a.translation - b.translation).length();
@@ -448,6 +467,19 @@ mod tests {
             }
             assert!(worst_p < 1e-6 && worst_r < 1e-6, "{urdf}: worst error {worst_p:e} m, {worst_r:e} rad");
             assert!(total > 60_000, "{urdf}: only {total} solutions for 10,000 targets");
+        }
+    }
+
+    #[test]
+    fn link_poses_agree_with_chain_fk() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let q = [0.3, -1.0, 1.2, -0.5, 0.7, 2.0];
+        let poses = link_poses(&model, &q);
+        for tip in ["tcp", "camera_link", "wrist_2_link", "left_finger"] {
+            let chain = Chain::new(&model, tip).unwrap();
+            let (dp, dr) = pose_error(&poses[model.link(tip).unwrap()], &chain.forward(&q));
+            assert!(dp < 1e-12 && dr < 1e-12, "{tip}");
         }
     }
 

@@ -2,3 +2,7 @@
 
 pub mod kinematics;
 pub mod model;
+mod plugin;
+
+pub use plugin::{Arm, ArmContact, ArmContacts, ArmLink, affine_to_transform};
+pub(crate) use plugin::plugin;

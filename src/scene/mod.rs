@@ -1,5 +1,6 @@
 //! Scene files: the data model, loading with precise errors, validation, and the tree generator.
-//! Pure: no Bevy.
+//! Pure: no Bevy. Loading a scene also loads its arms' URDFs (`robot::model`, pure too), so that a
+//! bad URDF is reported like any other scene error.
 
 pub mod layout;
 mod locate;
@@ -14,6 +15,8 @@ pub use spec::*;
 pub use tree::SceneGeometry;
 
 use std::path::{Path, PathBuf};
+
+use crate::robot::model::RobotModel;
 
 /// Everything that can be wrong with a scene file. Each message names the file, and where RON or
 /// the locator can tell, the line and column.
@@ -47,6 +50,8 @@ pub struct LoadedScene {
     pub geometry: SceneGeometry,
     /// The `assets/` folder URDF paths are resolved against.
     pub assets_dir: PathBuf,
+    /// The robot model of each arm, in the order of `spec.arms`.
+    pub robots: Vec<RobotModel>,
 }
 
 /// The RON dialect scene files are read in: `Some(..)` may be left out, and so may the inner
@@ -99,13 +104,13 @@ pub fn load_scene(path: &Path, assets_dir: &Path) -> Result<LoadedScene, SceneEr
 /// As `load_scene`, for text already in memory; `file` names it in errors.
 pub fn load_scene_str(text: &str, file: &str, assets_dir: &Path) -> Result<LoadedScene, SceneError> {
     let spec = parse_scene(text, file)?;
-    let geometry = validate::validate(&spec, assets_dir).map_err(|issue| SceneError::Invalid {
+    let (geometry, robots) = validate::validate(&spec, assets_dir).map_err(|issue| SceneError::Invalid {
         file: file.to_owned(),
         pos: locate(text, &issue.path),
         field: path_to_string(&issue.path),
         message: issue.message,
     })?;
-    Ok(LoadedScene { path: PathBuf::from(file), spec, geometry, assets_dir: assets_dir.to_owned() })
+    Ok(LoadedScene { path: PathBuf::from(file), spec, geometry, assets_dir: assets_dir.to_owned(), robots })
 }
 
 /// The `assets/` folder: `$POMONA_ASSETS` if set, else the one next to the crate's manifest.

@@ -23,7 +23,31 @@ pub struct SceneSpec {
     #[serde(default)]
     pub bin: BinSpec,
     #[serde(default)]
+    pub motion: MotionSpec,
+    #[serde(default)]
     pub hpirc: HpircSpec,
+}
+
+/// Speed limits of the arms' moves (both arms).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionSpec {
+    /// Fraction of each joint's URDF speed limit (the UR5's π rad/s) moves may use, 0–1.
+    pub speed_fraction: f64,
+    /// Joint acceleration, rad/s².
+    pub joint_acceleration: f64,
+    /// TCP speed of straight-line moves, m/s.
+    pub linear_speed: f64,
+    /// TCP acceleration of straight-line moves, m/s².
+    pub linear_acceleration: f64,
+    /// TCP turning speed of straight-line moves, rad/s.
+    pub angular_speed: f64,
+}
+
+impl Default for MotionSpec {
+    fn default() -> Self {
+        Self { speed_fraction: 0.5, joint_acceleration: 3.0, linear_speed: 0.2, linear_acceleration: 0.5, angular_speed: 1.0 }
+    }
 }
 
 /// How the simulation is stepped.
@@ -77,9 +101,20 @@ pub struct ArmSpec {
     /// Joint angles at the start, radians, one per actuated joint of the URDF.
     #[serde(default)]
     pub initial_joints: Vec<f64>,
+    /// The link whose pose IK targets and Cartesian moves refer to (default: `tcp` if the URDF has
+    /// one, else `tool0`).
+    #[serde(default)]
+    pub tcp_link: Option<String>,
     /// The eye-in-hand RGB-D camera.
     #[serde(default)]
     pub camera: CameraSpec,
+}
+
+impl ArmSpec {
+    /// The TCP link's name, with the default applied for this arm's robot model.
+    pub fn tcp_link(&self, model: &crate::robot::model::RobotModel) -> &str {
+        self.tcp_link.as_deref().unwrap_or(if model.link("tcp").is_ok() { "tcp" } else { "tool0" })
+    }
 }
 
 fn default_urdf() -> String {
@@ -102,6 +137,8 @@ pub struct BasePose {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSpec {
+    /// The URDF link the camera is mounted on (default `camera_link`).
+    pub link: String,
     /// Offset of the optical centre from the camera link origin, in the link frame, metres.
     pub mount_translation: DVec3,
     /// Roll, pitch, yaw of the optical frame relative to the camera link, radians.
@@ -123,6 +160,7 @@ pub struct CameraSpec {
 impl Default for CameraSpec {
     fn default() -> Self {
         Self {
+            link: "camera_link".to_owned(),
             mount_translation: DVec3::ZERO,
             mount_rpy: DVec3::ZERO,
             width: 640,

@@ -6,6 +6,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use super::locate::PathSeg::{self, Field, Index};
+use crate::robot::model::RobotModel;
 use super::spec::*;
 use super::tree::{SceneGeometry, distance_to_segment};
 
@@ -46,19 +47,20 @@ fn at_least_one(path: &[PathSeg], name: &str, v: u32) -> Check {
     if v >= 1 { Ok(()) } else { Err(issue(path, format!("{name} must be at least 1, got 0"))) }
 }
 
-/// Checks everything and returns the scene's geometry.
-pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<SceneGeometry, Issue> {
+/// Checks everything and returns the scene's geometry and the arms' robot models.
+pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<(SceneGeometry, Vec<RobotModel>), Issue> {
     check_simulation(&spec.simulation)?;
-    check_arms(&spec.arms, assets_dir)?;
+    let robots = check_arms(&spec.arms, assets_dir)?;
     check_tree(&spec.tree)?;
     check_apples(&spec.apples)?;
     check_bin(&spec.bin)?;
+    check_motion(&spec.motion)?;
     check_hpirc(&spec.hpirc)?;
     let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|m| issue(&[Field("apples")], m))?;
     if let ApplesSpec::Explicit(_) = spec.apples {
         check_apples_clear(&geometry)?;
     }
-    Ok(geometry)
+    Ok((geometry, robots))
 }
 
 fn check_simulation(sim: &SimulationSpec) -> Check {
@@ -71,7 +73,7 @@ fn check_simulation(sim: &SimulationSpec) -> Check {
     finite(&p("gravity"), sim.gravity)
 }
 
-fn check_arms(arms: &[ArmSpec], assets_dir: &Path) -> Check {
+fn check_arms(arms: &[ArmSpec], assets_dir: &Path) -> Result<Vec<RobotModel>, Issue> {
     let roles: Vec<ArmRole> = arms.iter().map(|a| a.role).collect();
     for (i, arm) in arms.iter().enumerate() {
         if roles[..i].contains(&arm.role) {
@@ -81,9 +83,7 @@ fn check_arms(arms: &[ArmSpec], assets_dir: &Path) -> Check {
     if arms.len() != 2 {
         return Err(issue(&[Field("arms")], format!("needs exactly one Grasp and one Search arm, found {} arm(s)", arms.len())));
     }
-    for (i, arm) in arms.iter().enumerate() {
-        check_arm(arm, &[Field("arms"), Index(i)], assets_dir)?;
-    }
+    let robots = arms.iter().enumerate().map(|(i, arm)| check_arm(arm, &[Field("arms"), Index(i)], assets_dir)).collect::<Result<Vec<_>, _>>()?;
     let gap = (arms[0].base.position - arms[1].base.position).length();
     if gap < MIN_BASE_SEPARATION_M {
         return Err(issue(
@@ -91,10 +91,10 @@ fn check_arms(arms: &[ArmSpec], assets_dir: &Path) -> Check {
             format!("the arm bases overlap: they are {gap:.3} m apart, at least {MIN_BASE_SEPARATION_M} m is needed"),
         ));
     }
-    Ok(())
+    Ok(robots)
 }
 
-fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Check {
+fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Result<RobotModel, Issue> {
     finite3(&path_with(at, &[Field("base"), Field("position")]), arm.base.position)?;
     finite(&path_with(at, &[Field("base"), Field("yaw")]), arm.base.yaw)?;
     let urdf_path = assets_dir.join(&arm.urdf);
@@ -102,21 +102,28 @@ fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Check {
     if !urdf_path.is_file() {
         return Err(issue(&urdf_at, format!("URDF file not found: {}", urdf_path.display())));
     }
-    let robot = urdf_rs::read_file(&urdf_path).map_err(|e| issue(&urdf_at, format!("{}: {e}", urdf_path.display())))?;
-    let actuated = robot
-        .joints
-        .iter()
-        .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed | urdf_rs::JointType::Floating | urdf_rs::JointType::Planar))
-        .count();
+    let robot = RobotModel::load(&urdf_path, assets_dir).map_err(|e| issue(&urdf_at, e.to_string()))?;
+    let actuated = robot.actuated_joints();
     let joints_at = path_with(at, &[Field("initial_joints")]);
-    if !arm.initial_joints.is_empty() && arm.initial_joints.len() != actuated {
+    if !arm.initial_joints.is_empty() && arm.initial_joints.len() != actuated.len() {
         return Err(issue(
             &joints_at,
-            format!("has {} values but {} has {actuated} actuated joints", arm.initial_joints.len(), arm.urdf),
+            format!("has {} values but {} has {} actuated joints", arm.initial_joints.len(), arm.urdf, actuated.len()),
         ));
     }
-    for (j, q) in arm.initial_joints.iter().enumerate() {
+    for (j, (q, &joint)) in arm.initial_joints.iter().zip(&actuated).enumerate() {
+        let joint = &robot.joints[joint];
         finite(&path_with(&joints_at, &[Index(j)]), *q)?;
+        if *q < joint.lower || *q > joint.upper {
+            return Err(issue(&path_with(&joints_at, &[Index(j)]), format!("{q} is outside the limits of {} [{}, {}]", joint.name, joint.lower, joint.upper)));
+        }
+    }
+    let tcp = arm.tcp_link(&robot);
+    if robot.link(tcp).is_err() {
+        return Err(issue(&path_with(at, &[Field("tcp_link")]), format!("{} has no link named \"{tcp}\"", arm.urdf)));
+    }
+    if robot.link(&arm.camera.link).is_err() {
+        return Err(issue(&path_with(at, &[Field("camera"), Field("link")]), format!("{} has no link named \"{}\"", arm.urdf, arm.camera.link)));
     }
     let cam = &arm.camera;
     let c = |f| path_with(at, &[Field("camera"), Field(f)]);
@@ -138,7 +145,7 @@ fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Check {
     if cam.max_range_m <= cam.min_range_m {
         return Err(issue(&c("max_range_m"), format!("must exceed min_range_m ({}), got {}", cam.min_range_m, cam.max_range_m)));
     }
-    Ok(())
+    Ok(robot)
 }
 
 fn check_tree(tree: &TreeSpec) -> Check {
@@ -250,6 +257,18 @@ fn check_bin(bin: &BinSpec) -> Check {
         return Err(issue(&[Field("bin"), Field("half_extents")], format!("must all be > 0, got ({}, {}, {})", he.x, he.y, he.z)));
     }
     Ok(())
+}
+
+fn check_motion(m: &MotionSpec) -> Check {
+    let f = |name| [Field("motion"), Field(name)];
+    positive(&f("speed_fraction"), m.speed_fraction)?;
+    if m.speed_fraction > 1.0 {
+        return Err(issue(&f("speed_fraction"), format!("must be at most 1 (the joints' full speed), got {}", m.speed_fraction)));
+    }
+    positive(&f("joint_acceleration"), m.joint_acceleration)?;
+    positive(&f("linear_speed"), m.linear_speed)?;
+    positive(&f("linear_acceleration"), m.linear_acceleration)?;
+    positive(&f("angular_speed"), m.angular_speed)
 }
 
 fn check_hpirc(h: &HpircSpec) -> Check {

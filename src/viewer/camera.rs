@@ -33,7 +33,7 @@ fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>) {
     let mut points: Vec<Vec3> = scene.spec.arms.iter().map(|a| a.base.position.as_vec3()).collect();
     points.extend(scene.geometry.apples.iter().map(|a| a.position.as_vec3()));
     let focus = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32 + Vec3::Z * 0.3;
-    let orbit = OrbitCamera { focus, distance: 3.6, yaw: -1.9, pitch: 0.38 };
+    let orbit = OrbitCamera { focus, distance: 3.0, yaw: -1.85, pitch: 0.35 };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));
     commands.spawn((
         DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: true, ..default() },

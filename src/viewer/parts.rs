@@ -10,10 +10,12 @@ use bevy::prelude::*;
 
 use crate::scene::Material;
 use crate::scene::layout::Primitive;
+use crate::robot::ArmLink;
+use crate::robot::model::LinkGeometry;
 use crate::world::{TreeBody, WorldPart};
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Update, (make_tree_visible, add_part_meshes));
+    app.add_systems(Update, (make_tree_visible, add_part_meshes, add_arm_link_meshes));
 }
 
 /// Branches and leaves are children of the tree body; it must take part in visibility too.
@@ -66,5 +68,39 @@ fn add_part_meshes(
             }
         };
         commands.entity(entity).insert(Visibility::default()).with_child((Mesh3d(mesh), MeshMaterial3d(material), transform));
+    }
+}
+
+/// Arm links drawn from their URDF visual geometry (primitives; mesh files are not drawn).
+fn add_arm_link_meshes(
+    mut commands: Commands,
+    links: Query<(Entity, &ArmLink), Added<ArmLink>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut cache: Local<MeshCache>,
+) {
+    for (entity, link) in &links {
+        let material = cache.materials.entry(Material::Arm).or_insert_with(|| materials.add(standard_material(Material::Arm))).clone();
+        let mut children = Vec::new();
+        for shape in &link.visuals {
+            let origin = crate::robot::affine_to_transform(&shape.origin);
+            let (mesh, local) = match &shape.geometry {
+                LinkGeometry::Cylinder { radius, length } => {
+                    (meshes.add(Cylinder::new(*radius as f32, *length as f32)), Transform::from_rotation(Quat::from_rotation_x(FRAC_PI_2)))
+                }
+                LinkGeometry::Capsule { radius, length } => {
+                    (meshes.add(Capsule3d::new(*radius as f32, *length as f32)), Transform::from_rotation(Quat::from_rotation_x(FRAC_PI_2)))
+                }
+                LinkGeometry::Box { size } => (meshes.add(Cuboid::new(size.x as f32, size.y as f32, size.z as f32)), Transform::IDENTITY),
+                LinkGeometry::Sphere { radius } => (meshes.add(Sphere::new(*radius as f32)), Transform::IDENTITY),
+                LinkGeometry::Mesh { .. } => continue,
+            };
+            children.push((Mesh3d(mesh), MeshMaterial3d(material.clone()), origin * local));
+        }
+        let mut e = commands.entity(entity);
+        e.insert(Visibility::default());
+        for child in children {
+            e.with_child(child);
+        }
     }
 }

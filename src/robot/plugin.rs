@@ -1,0 +1,234 @@
+//! The arms in the world: one kinematic Rapier body per URDF link, placed from the joint state
+//! each fixed tick; the eye-in-hand camera and TCP poses; and the ground-truth record of the
+//! links' contacts with the tree and apples (read only by metrics and the collision audit).
+
+use std::sync::Arc;
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+use glam::{DAffine3, DQuat, DVec3, EulerRot};
+
+use super::kinematics::{ArmKinematics, Chain, link_poses};
+use super::model::{LinkGeometry, LinkShape, RobotModel};
+use crate::app::{CurrentScene, SimClock, SimSettings, SimSystems};
+use crate::motion::{MotionLimits, Motion, MoveError, MoveStatus};
+use crate::scene::layout::PartKind;
+use crate::scene::ArmRole;
+use crate::world::{WorldPart, groups};
+
+pub(crate) fn plugin(app: &mut App) {
+    app.init_resource::<ArmContacts>()
+        .add_systems(Startup, spawn_arms)
+        .add_systems(FixedUpdate, (step_arm_motion, place_arm_links).chain().in_set(SimSystems::Act))
+        .add_systems(FixedUpdate, record_arm_contacts.in_set(SimSystems::Audit));
+}
+
+/// An arm: its role and index in the scene, model, kinematics and joint state.
+#[derive(Component, Debug)]
+pub struct Arm {
+    pub role: ArmRole,
+    pub index: usize,
+    pub model: Arc<RobotModel>,
+    /// Base frame in the world.
+    pub world_from_base: DAffine3,
+    /// IK and FK of the TCP link.
+    pub tcp: ArmKinematics,
+    /// FK of the camera link.
+    camera_chain: Chain,
+    /// Optical frame in the camera link frame.
+    camera_mount: DAffine3,
+    pub limits: MotionLimits,
+    /// Joint positions, in the order of the model's actuated joints.
+    pub q: Vec<f64>,
+    pub motion: Motion,
+    /// World poses, updated every tick from `q`.
+    pub world_from_tcp: DAffine3,
+    pub world_from_camera: DAffine3,
+    /// The body of each link, by link index.
+    links: Vec<Entity>,
+}
+
+/// A link's body: which arm and link it is, and its visual shapes for the viewer.
+#[derive(Component, Debug)]
+pub struct ArmLink {
+    pub arm: Entity,
+    pub link: usize,
+    pub visuals: Vec<LinkShape>,
+}
+
+/// A contact between an arm link and a scene part, as Rapier reported it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmContact {
+    pub tick: u64,
+    pub role: ArmRole,
+    pub link: String,
+    pub part: PartKind,
+    /// True when the contact began, false when it ended.
+    pub started: bool,
+}
+
+/// Ground truth: every contact of an arm link with the scene. Perception and planning never read it.
+#[derive(Resource, Debug, Default)]
+pub struct ArmContacts(pub Vec<ArmContact>);
+
+pub fn affine_to_transform(a: &DAffine3) -> Transform {
+    Transform { translation: a.translation.as_vec3(), rotation: DQuat::from_mat3(&a.matrix3).as_quat(), scale: Vec3::ONE }
+}
+
+fn base_pose(position: DVec3, yaw: f64) -> DAffine3 {
+    DAffine3::from_rotation_translation(DQuat::from_rotation_z(yaw), position)
+}
+
+/// A link's collision shapes as one compound Rapier collider (`None` if it has none).
+fn link_collider(shapes: &[LinkShape]) -> Option<Collider> {
+    let parts: Vec<(Vec3, Quat, Collider)> = shapes
+        .iter()
+        .filter_map(|s| {
+            let rotation = DQuat::from_mat3(&s.origin.matrix3);
+            let translation = s.origin.translation.as_vec3();
+            let (shape, turn) = match &s.geometry {
+                // Rapier's cylinders run along Y, URDF's along Z.
+                LinkGeometry::Cylinder { radius, length } => {
+                    (Collider::cylinder(*length as f32 / 2.0, *radius as f32), DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2))
+                }
+                LinkGeometry::Capsule { radius, length } => (Collider::capsule_z(*length as f32 / 2.0, *radius as f32), DQuat::IDENTITY),
+                LinkGeometry::Box { size } => (Collider::cuboid(size.x as f32 / 2.0, size.y as f32 / 2.0, size.z as f32 / 2.0), DQuat::IDENTITY),
+                LinkGeometry::Sphere { radius } => (Collider::ball(*radius as f32), DQuat::IDENTITY),
+                LinkGeometry::Mesh { path, .. } => {
+                    warn!("mesh collision geometry is not simulated: {}", path.display());
+                    return None;
+                }
+            };
+            Some((translation, (rotation * turn).as_quat(), shape))
+        })
+        .collect();
+    (!parts.is_empty()).then(|| Collider::compound(parts))
+}
+
+fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
+    let scene = &scene.0;
+    for (index, (spec, model)) in scene.spec.arms.iter().zip(&scene.robots).enumerate() {
+        let dof = model.actuated_joints().len();
+        let q = if spec.initial_joints.is_empty() { vec![0.0; dof] } else { spec.initial_joints.clone() };
+        // Scene validation checked that both links exist.
+        let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
+        let camera_chain = Chain::new(model, &spec.camera.link).expect("validated camera link");
+        let r = spec.camera.mount_rpy;
+        let camera_mount = DAffine3::from_rotation_translation(DQuat::from_euler(EulerRot::ZYX, r.z, r.y, r.x), spec.camera.mount_translation);
+        let mut arm = Arm {
+            role: spec.role,
+            index,
+            model: Arc::new(model.clone()),
+            world_from_base: base_pose(spec.base.position, spec.base.yaw),
+            tcp,
+            camera_chain,
+            camera_mount,
+            limits: MotionLimits::from(&scene.spec.motion),
+            q,
+            motion: Motion::default(),
+            world_from_tcp: DAffine3::IDENTITY,
+            world_from_camera: DAffine3::IDENTITY,
+            links: Vec::with_capacity(model.links.len()),
+        };
+        arm.update_poses();
+        let poses = link_poses(model, &arm.q);
+        let world_from_base = arm.world_from_base;
+        let arm_entity = commands.spawn((Name::new(format!("{} arm", spec.role.name())), Transform::IDENTITY)).id();
+        for (link_index, link) in model.links.iter().enumerate() {
+            let transform = affine_to_transform(&(world_from_base * poses[link_index]));
+            let mut entity = commands.spawn((
+                Name::new(format!("{} {}", spec.role.name(), link.name)),
+                ArmLink { arm: arm_entity, link: link_index, visuals: link.visuals.clone() },
+                RigidBody::KinematicPositionBased,
+                transform,
+            ));
+            arm.links.push(entity.id());
+            if let Some(collider) = link_collider(&link.collisions) {
+                entity.insert((
+                    collider,
+                    CollisionGroups::new(groups::ARM, groups::BARK | groups::LEAF | groups::APPLE | groups::BIN | groups::GROUND),
+                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_STATIC,
+                    ActiveEvents::COLLISION_EVENTS,
+                ));
+            }
+        }
+        commands.entity(arm_entity).insert(arm);
+    }
+}
+
+impl Arm {
+    /// Recomputes the TCP and camera world poses from `q`.
+    fn update_poses(&mut self) {
+        self.world_from_tcp = self.world_from_base * self.tcp.chain.forward(&self.q);
+        self.world_from_camera = self.world_from_base * self.camera_chain.forward(&self.q) * self.camera_mount;
+    }
+
+    /// Starts a joint-space move.
+    pub fn move_joints(&mut self, goal: &[f64]) -> Result<(), MoveError> {
+        let q = self.q.clone();
+        self.motion.move_joints(&self.tcp, &self.limits, &q, goal)
+    }
+
+    /// Starts a straight-line TCP move to a world pose.
+    pub fn move_tcp_to(&mut self, world_target: DAffine3) -> Result<(), MoveError> {
+        let q = self.q.clone();
+        let target = self.world_from_base.inverse() * world_target;
+        self.motion.move_cartesian(&self.tcp, &self.limits, &q, target)
+    }
+
+    pub fn status(&self) -> &MoveStatus {
+        &self.motion.status
+    }
+}
+
+fn step_arm_motion(settings: Res<SimSettings>, mut arms: Query<&mut Arm>) {
+    for arm in &mut arms {
+        // Only a moving arm is touched, so `Changed<Arm>` means "moved this tick".
+        if arm.motion.is_moving() {
+            let arm = arm.into_inner();
+            arm.motion.step(&arm.tcp, settings.timestep_s, &mut arm.q);
+            arm.update_poses();
+        }
+    }
+}
+
+/// Moves every link body of an arm that moved to where its joint state puts it (kinematic
+/// bodies follow `Transform`).
+fn place_arm_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut Transform, With<ArmLink>>) {
+    for arm in &arms {
+        let poses = link_poses(&arm.model, &arm.q);
+        for (pose, entity) in poses.iter().zip(&arm.links) {
+            if let Ok(mut transform) = transforms.get_mut(*entity) {
+                *transform = affine_to_transform(&(arm.world_from_base * *pose));
+            }
+        }
+    }
+}
+
+fn record_arm_contacts(
+    mut events: MessageReader<CollisionEvent>,
+    clock: Res<SimClock>,
+    links: Query<&ArmLink>,
+    arms: Query<&Arm>,
+    parts: Query<&WorldPart>,
+    mut contacts: ResMut<ArmContacts>,
+) {
+    for event in events.read() {
+        let (a, b, started) = match *event {
+            CollisionEvent::Started(a, b, _) => (a, b, true),
+            CollisionEvent::Stopped(a, b, _) => (a, b, false),
+        };
+        let pair = links.get(a).ok().zip(parts.get(b).ok()).or_else(|| links.get(b).ok().zip(parts.get(a).ok()));
+        if let Some((link, part)) = pair
+            && let Ok(arm) = arms.get(link.arm)
+        {
+            contacts.0.push(ArmContact {
+                tick: clock.tick,
+                role: arm.role,
+                link: arm.model.links[link.link].name.clone(),
+                part: part.kind,
+                started,
+            });
+        }
+    }
+}
