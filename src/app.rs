@@ -182,7 +182,7 @@ impl Plugin for SimPlugin {
                     .chain(),
             )
             .add_systems(FixedUpdate, advance_clock.in_set(SimSystems::Record))
-            .add_plugins((crate::world::plugin, crate::robot::plugin));
+            .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin));
     }
 }
 

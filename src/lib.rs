@@ -10,6 +10,7 @@ pub mod motion;
 pub mod robot;
 pub mod rng;
 pub mod scene;
+pub mod sensing;
 #[cfg(feature = "viewer")]
 pub mod viewer;
 pub mod world;

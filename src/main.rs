@@ -6,7 +6,9 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
-use pomona::app::{RunOptions, Strategy, run_episode};
+use pomona::app::{RunOptions, Strategy, headless_app, run_episode, step_ticks};
+use pomona::robot::Arm;
+use pomona::scene::ArmRole;
 use pomona::scene::{LoadedScene, SceneError, default_assets_dir, load_scene};
 
 /// Two UR5 arms harvest apples from a tree, cooperating through a graph of apples and clear paths
@@ -93,14 +95,14 @@ enum Command {
         /// Scene file.
         scene: PathBuf,
         /// Which arm's camera.
-        #[arg(long, value_parser = ["grasp", "search"])]
-        arm: String,
+        #[arg(long, value_enum)]
+        arm: ArmChoice,
         /// Joint angles (radians), comma separated.
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         joints: Option<Vec<f64>>,
-        /// Sensor noise.
-        #[arg(long, value_parser = ["on", "off"])]
-        noise: Option<String>,
+        /// Sensor noise (default: the scene's camera setting).
+        #[arg(long, value_enum)]
+        noise: Option<OnOff>,
         /// Render the frame N times and print the time per frame.
         #[arg(long, default_value_t = 1)]
         repeat: u32,
@@ -108,6 +110,18 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ArmChoice {
+    Grasp,
+    Search,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum OnOff {
+    On,
+    Off,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -178,8 +192,72 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { .. } => Err(not_yet("replay")),
         Command::Bench => Err(not_yet("bench")),
-        Command::Sense { .. } => Err(not_yet("sense")),
+        Command::Sense { scene, arm, joints, noise, repeat, out } => {
+            let role = match arm {
+                ArmChoice::Grasp => ArmRole::Grasp,
+                ArmChoice::Search => ArmRole::Search,
+            };
+            sense(load(&scene)?, role, joints, noise.map(|n| matches!(n, OnOff::On)), repeat, &out)
+        }
     }
+}
+
+fn io_failure(path: &Path, e: impl std::fmt::Display) -> Failure {
+    Failure { message: format!("{}: {e}", path.display()), status: 1 }
+}
+
+/// `pomona sense`: one RGB-D frame of an arm's camera, written with its detections.
+fn sense(scene: Arc<LoadedScene>, role: ArmRole, joints: Option<Vec<f64>>, noise: Option<bool>, repeat: u32, out: &Path) -> Result<ExitCode, Failure> {
+    use pomona::sensing::{capture_timed, output, surfaces};
+    let mut app = headless_app(scene, RunOptions::default());
+    step_ticks(&mut app, 1);
+    if let Some(q) = joints {
+        let world = app.world_mut();
+        let mut arms = world.query::<&mut Arm>();
+        let mut arm = arms.iter_mut(world).find(|a| a.role == role).expect("both arms are spawned");
+        arm.set_joints(&q).map_err(|e| Failure { message: format!("--joints: {e}"), status: 2 })?;
+        step_ticks(&mut app, 1);
+    }
+    let repeat = repeat.max(1);
+    let (mut render_s, mut detect_s) = (0.0, 0.0);
+    let mut last = None;
+    for _ in 0..repeat {
+        let (capture, timing) = capture_timed(app.world_mut(), role, noise);
+        render_s += timing.render_s;
+        detect_s += timing.detect_s;
+        last = Some(capture);
+    }
+    let capture = last.expect("at least one frame");
+    std::fs::create_dir_all(out).map_err(|e| io_failure(out, e))?;
+    let joints = {
+        let world = app.world_mut();
+        let mut arms = world.query::<&Arm>();
+        arms.iter(world).find(|a| a.role == role).expect("both arms are spawned").q.clone()
+    };
+    let write_json = |name: &str, value: &serde_json::Value| {
+        let path = out.join(name);
+        std::fs::write(&path, serde_json::to_string_pretty(value).expect("JSON values serialise")).map_err(|e| io_failure(&path, e))
+    };
+    output::write_depth_png(&out.join("depth.png"), &capture.frame).map_err(|e| io_failure(&out.join("depth.png"), e))?;
+    output::write_color_png(&out.join("color.png"), &capture.frame).map_err(|e| io_failure(&out.join("color.png"), e))?;
+    output::write_detections_png(&out.join("detections.png"), &capture.frame, &capture.detections).map_err(|e| io_failure(&out.join("detections.png"), e))?;
+    write_json("camera.json", &output::camera_json(&capture.frame, &capture.world_from_camera, &joints))?;
+    write_json("colliders.json", &surfaces(app.world_mut()).to_json())?;
+    write_json("detections.json", &serde_json::to_value(&capture.detections).expect("detections serialise"))?;
+    let k = &capture.frame.intrinsics;
+    println!("wrote depth.png, color.png, camera.json, colliders.json, detections.json and detections.png to {}", out.display());
+    println!("{} apple(s) detected by the {} camera ({}x{})", capture.detections.len(), role.name(), k.width, k.height);
+    if repeat > 1 {
+        let per_frame = render_s / repeat as f64;
+        let rays = (k.width * k.height) as f64 / per_frame;
+        println!(
+            "{repeat} frames: render {:.2} ms per frame ({:.2} Mrays/s), detection {:.2} ms per frame",
+            per_frame * 1e3,
+            rays / 1e6,
+            detect_s / repeat as f64 * 1e3
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool) -> Result<ExitCode, Failure> {

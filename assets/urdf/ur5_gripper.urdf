@@ -101,20 +101,20 @@
   </link>
   <joint name="left_finger_joint" type="fixed">
     <parent link="gripper_link"/><child link="left_finger"/>
-    <origin xyz="0 0.055 0.1" rpy="0 0 0"/>
+    <origin xyz="0.055 0 0.1" rpy="0 0 0"/>
   </joint>
   <link name="left_finger">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.1"/></geometry></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.1"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.02 0.1"/></geometry></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.02 0.1"/></geometry></collision>
     <inertial><mass value="0.05"/><inertia ixx="0.00004" ixy="0" ixz="0" iyy="0.00004" iyz="0" izz="0.000002"/></inertial>
   </link>
   <joint name="right_finger_joint" type="fixed">
     <parent link="gripper_link"/><child link="right_finger"/>
-    <origin xyz="0 -0.055 0.1" rpy="0 0 0"/>
+    <origin xyz="-0.055 0 0.1" rpy="0 0 0"/>
   </joint>
   <link name="right_finger">
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.1"/></geometry></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.1"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.02 0.1"/></geometry></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.02 0.1"/></geometry></collision>
     <inertial><mass value="0.05"/><inertia ixx="0.00004" ixy="0" ixz="0" iyy="0.00004" iyz="0" izz="0.000002"/></inertial>
   </link>
   <joint name="tcp_joint" type="fixed">

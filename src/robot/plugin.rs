@@ -8,7 +8,7 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use glam::{DAffine3, DQuat, DVec3, EulerRot};
 
-use super::kinematics::{ArmKinematics, Chain, link_poses};
+use super::kinematics::{ArmKinematics, link_poses};
 use super::model::{LinkGeometry, LinkShape, RobotModel};
 use crate::app::{CurrentScene, SimClock, SimSettings, SimSystems};
 use crate::motion::{MotionLimits, Motion, MoveError, MoveStatus};
@@ -33,8 +33,8 @@ pub struct Arm {
     pub world_from_base: DAffine3,
     /// IK and FK of the TCP link.
     pub tcp: ArmKinematics,
-    /// FK of the camera link.
-    camera_chain: Chain,
+    /// IK and FK of the camera link.
+    pub camera: ArmKinematics,
     /// Optical frame in the camera link frame.
     camera_mount: DAffine3,
     pub limits: MotionLimits,
@@ -112,7 +112,7 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
         let q = if spec.initial_joints.is_empty() { vec![0.0; dof] } else { spec.initial_joints.clone() };
         // Scene validation checked that both links exist.
         let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
-        let camera_chain = Chain::new(model, &spec.camera.link).expect("validated camera link");
+        let camera = ArmKinematics::new(model, &spec.camera.link).expect("validated camera link");
         let r = spec.camera.mount_rpy;
         let camera_mount = DAffine3::from_rotation_translation(DQuat::from_euler(EulerRot::ZYX, r.z, r.y, r.x), spec.camera.mount_translation);
         let mut arm = Arm {
@@ -121,7 +121,7 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
             model: Arc::new(model.clone()),
             world_from_base: base_pose(spec.base.position, spec.base.yaw),
             tcp,
-            camera_chain,
+            camera,
             camera_mount,
             limits: MotionLimits::from(&scene.spec.motion),
             q,
@@ -160,7 +160,7 @@ impl Arm {
     /// Recomputes the TCP and camera world poses from `q`.
     fn update_poses(&mut self) {
         self.world_from_tcp = self.world_from_base * self.tcp.chain.forward(&self.q);
-        self.world_from_camera = self.world_from_base * self.camera_chain.forward(&self.q) * self.camera_mount;
+        self.world_from_camera = self.world_from_base * self.camera.chain.forward(&self.q) * self.camera_mount;
     }
 
     /// Starts a joint-space move.
@@ -174,6 +174,22 @@ impl Arm {
         let q = self.q.clone();
         let target = self.world_from_base.inverse() * world_target;
         self.motion.move_cartesian(&self.tcp, &self.limits, &q, target)
+    }
+
+    /// Puts the arm at `q` at once (no motion), e.g. to look from a given configuration.
+    pub fn set_joints(&mut self, q: &[f64]) -> Result<(), MoveError> {
+        let chain = &self.tcp.chain;
+        if q.len() != chain.dof() {
+            return Err(MoveError::WrongJointCount { expected: chain.dof(), got: q.len() });
+        }
+        for (i, (v, (lo, hi))) in q.iter().zip(&chain.limits).enumerate() {
+            if !v.is_finite() || v < lo || v > hi {
+                return Err(MoveError::JointLimit { joint: chain.joint_names[i].clone(), value: *v, lower: *lo, upper: *hi });
+            }
+        }
+        self.q = q.to_vec();
+        self.update_poses();
+        Ok(())
     }
 
     pub fn status(&self) -> &MoveStatus {

@@ -51,6 +51,21 @@ pub struct Part {
     pub material: Material,
 }
 
+impl PartKind {
+    /// A key unique to this part, for its colour variation.
+    pub fn key(self) -> u64 {
+        let (tag, index) = match self {
+            PartKind::Ground => (0, 0),
+            PartKind::Branch(i) => (1, i),
+            PartKind::Leaf(i) => (2, i),
+            PartKind::Apple(i) => (3, i),
+            PartKind::BinWall(i) => (4, i),
+            PartKind::Pedestal(i) => (5, i),
+        };
+        (tag << 32) | index as u64
+    }
+}
+
 /// Leaves are plates this thick, metres.
 pub const LEAF_THICKNESS: f64 = 0.002;
 /// Leaves are this much narrower than long.

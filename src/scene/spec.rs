@@ -25,7 +25,31 @@ pub struct SceneSpec {
     #[serde(default)]
     pub motion: MotionSpec,
     #[serde(default)]
+    pub detection: DetectionSpec,
+    #[serde(default)]
     pub hpirc: HpircSpec,
+}
+
+/// Thresholds of the apple detector (colour segmentation in HSV, blob size, plausible radii).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionSpec {
+    /// Red hues: within this many degrees of 0°.
+    pub hue_tolerance_deg: f64,
+    /// Least saturation (0–1) of an apple pixel.
+    pub min_saturation: f64,
+    /// Least value/brightness (0–1) of an apple pixel.
+    pub min_value: f64,
+    /// Smallest blob, pixels.
+    pub min_area_px: usize,
+    /// Apple radii outside this range (metres) are rejected as not apples.
+    pub radius_range_m: (f64, f64),
+}
+
+impl Default for DetectionSpec {
+    fn default() -> Self {
+        Self { hue_tolerance_deg: 15.0, min_saturation: 0.6, min_value: 0.12, min_area_px: 12, radius_range_m: (0.02, 0.08) }
+    }
 }
 
 /// Speed limits of the arms' moves (both arms).
@@ -108,9 +132,57 @@ pub struct ArmSpec {
     /// The eye-in-hand RGB-D camera.
     #[serde(default)]
     pub camera: CameraSpec,
+    /// The arm's predetermined scan (default: [`ScanSpec::default_for`] its role).
+    #[serde(default)]
+    pub scan: Option<ScanSpec>,
+}
+
+/// A predetermined scan: the camera steps along a line and, at each step, pitches up and down.
+/// All vectors are in the arm's base frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScanSpec {
+    /// Camera position at the first step, metres.
+    pub start: DVec3,
+    /// Offset from one step to the next, metres.
+    pub step: DVec3,
+    /// Number of steps (≥ 1).
+    pub steps: u32,
+    /// Direction the camera looks at zero pitch.
+    pub look: DVec3,
+    /// Pitch angles visited at each step, degrees (positive looks up).
+    pub pitches_deg: Vec<f64>,
+}
+
+impl ScanSpec {
+    /// The paper's scans for arms facing the tree along their base X axis, S to G's right:
+    /// G steps towards S pitching its camera up and down; S looks across from its side.
+    pub fn default_for(role: ArmRole) -> Self {
+        match role {
+            ArmRole::Grasp => ScanSpec {
+                start: DVec3::new(0.3, 0.05, 0.45),
+                step: DVec3::new(0.0, -0.12, 0.0),
+                steps: 4,
+                look: DVec3::new(1.0, -0.35, -0.1),
+                pitches_deg: vec![-25.0, 0.0, 25.0],
+            },
+            ArmRole::Search => ScanSpec {
+                start: DVec3::new(0.3, 0.1, 0.5),
+                step: DVec3::new(0.0, 0.1, 0.0),
+                steps: 3,
+                look: DVec3::new(0.8, 0.7, 0.0),
+                pitches_deg: vec![-25.0, 0.0, 25.0],
+            },
+        }
+    }
 }
 
 impl ArmSpec {
+    /// The scan, with the role's default applied.
+    pub fn scan(&self) -> ScanSpec {
+        self.scan.clone().unwrap_or_else(|| ScanSpec::default_for(self.role))
+    }
+
     /// The TCP link's name, with the default applied for this arm's robot model.
     pub fn tcp_link(&self, model: &crate::robot::model::RobotModel) -> &str {
         self.tcp_link.as_deref().unwrap_or(if model.link("tcp").is_ok() { "tcp" } else { "tool0" })
@@ -133,7 +205,8 @@ pub struct BasePose {
 }
 
 /// Eye-in-hand RGB-D camera: where it sits on the camera link and its intrinsics.
-/// Defaults are the RealSense D435's depth stream (87° × 58°, 640 × 480, 0.1–10 m).
+/// Defaults follow the RealSense D435's depth stream: 87° horizontal field of view, 0.1–10 m, at
+/// 640 × 480. (The D435's 87° × 58° is for its 16:9 modes; at 4:3 square pixels give 87° × 70.9°.)
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSpec {
@@ -147,14 +220,24 @@ pub struct CameraSpec {
     pub height: u32,
     /// Horizontal field of view, degrees.
     pub hfov_deg: f64,
-    /// Vertical field of view, degrees.
-    pub vfov_deg: f64,
+    /// Vertical field of view, degrees (default: what gives square pixels, 70.9° at 87° and 4:3).
+    pub vfov_deg: Option<f64>,
     /// Nearest depth returned, metres; closer surfaces read 0 (no return).
     pub min_range_m: f64,
     /// Farthest depth returned, metres.
     pub max_range_m: f64,
     /// Depth, dropout and colour noise (seeded). Tests that need exact pixels turn it off.
     pub noise: bool,
+}
+
+impl CameraSpec {
+    /// The vertical field of view, with the square-pixel default applied, degrees.
+    pub fn vfov_deg(&self) -> f64 {
+        self.vfov_deg.unwrap_or_else(|| {
+            let half = (self.hfov_deg.to_radians() / 2.0).tan() * self.height as f64 / self.width as f64;
+            2.0 * half.atan().to_degrees()
+        })
+    }
 }
 
 impl Default for CameraSpec {
@@ -166,7 +249,7 @@ impl Default for CameraSpec {
             width: 640,
             height: 480,
             hfov_deg: 87.0,
-            vfov_deg: 58.0,
+            vfov_deg: None,
             min_range_m: 0.1,
             max_range_m: 10.0,
             noise: true,

@@ -55,6 +55,7 @@ pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<(SceneGeometry, V
     check_apples(&spec.apples)?;
     check_bin(&spec.bin)?;
     check_motion(&spec.motion)?;
+    check_detection(&spec.detection)?;
     check_hpirc(&spec.hpirc)?;
     let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|m| issue(&[Field("apples")], m))?;
     if let ApplesSpec::Explicit(_) = spec.apples {
@@ -125,6 +126,22 @@ fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Result<RobotMo
     if robot.link(&arm.camera.link).is_err() {
         return Err(issue(&path_with(at, &[Field("camera"), Field("link")]), format!("{} has no link named \"{}\"", arm.urdf, arm.camera.link)));
     }
+    if let Some(scan) = &arm.scan {
+        let f = |name| path_with(at, &[Field("scan"), Field(name)]);
+        finite3(&f("start"), scan.start)?;
+        finite3(&f("step"), scan.step)?;
+        finite3(&f("look"), scan.look)?;
+        if scan.look.length() < 1e-9 {
+            return Err(issue(&f("look"), "must not be the zero vector"));
+        }
+        at_least_one(&f("steps"), "steps", scan.steps)?;
+        if scan.pitches_deg.is_empty() {
+            return Err(issue(&f("pitches_deg"), "needs at least one pitch angle"));
+        }
+        for (i, p) in scan.pitches_deg.iter().enumerate() {
+            finite(&path_with(&f("pitches_deg"), &[Index(i)]), *p)?;
+        }
+    }
     let cam = &arm.camera;
     let c = |f| path_with(at, &[Field("camera"), Field(f)]);
     finite3(&c("mount_translation"), cam.mount_translation)?;
@@ -134,7 +151,7 @@ fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Result<RobotMo
             return Err(issue(&c(name), format!("must be between 1 and 8192 pixels, got {v}")));
         }
     }
-    for (name, v) in [("hfov_deg", cam.hfov_deg), ("vfov_deg", cam.vfov_deg)] {
+    for (name, v) in [("hfov_deg", cam.hfov_deg), ("vfov_deg", cam.vfov_deg())] {
         finite(&c(name), v)?;
         if !(v > 0.0 && v < 180.0) {
             return Err(issue(&c(name), format!("must be between 0 and 180 degrees, got {v}")));
@@ -269,6 +286,27 @@ fn check_motion(m: &MotionSpec) -> Check {
     positive(&f("linear_speed"), m.linear_speed)?;
     positive(&f("linear_acceleration"), m.linear_acceleration)?;
     positive(&f("angular_speed"), m.angular_speed)
+}
+
+fn check_detection(d: &DetectionSpec) -> Check {
+    let f = |name| [Field("detection"), Field(name)];
+    finite(&f("hue_tolerance_deg"), d.hue_tolerance_deg)?;
+    if !(0.0..=60.0).contains(&d.hue_tolerance_deg) {
+        return Err(issue(&f("hue_tolerance_deg"), format!("must be between 0 and 60 degrees, got {}", d.hue_tolerance_deg)));
+    }
+    for (name, v) in [("min_saturation", d.min_saturation), ("min_value", d.min_value)] {
+        finite(&f(name), v)?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(issue(&f(name), format!("must be between 0 and 1, got {v}")));
+        }
+    }
+    let (lo, hi) = d.radius_range_m;
+    positive(&f("radius_range_m"), lo)?;
+    finite(&f("radius_range_m"), hi)?;
+    if hi < lo {
+        return Err(issue(&f("radius_range_m"), format!("must be (min, max) with min ≤ max, got ({lo}, {hi})")));
+    }
+    Ok(())
 }
 
 fn check_hpirc(h: &HpircSpec) -> Check {

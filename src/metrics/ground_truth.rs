@@ -1,0 +1,137 @@
+//! Ground truth for evaluation and metrics only: how much of each apple a camera really sees, and
+//! how well detections match the real apples. Pure: no Bevy. Perception and planning never call
+//! this.
+
+use glam::{DAffine3, DVec3};
+
+use crate::sensing::camera::Frame;
+
+/// A true apple as a frame shows it: centre, radius, and the `hit` value of its pixels.
+#[derive(Clone, Copy, Debug)]
+pub struct TrueApple {
+    pub center: DVec3,
+    pub radius: f64,
+    pub hit_id: u32,
+}
+
+/// For each apple, the share of the pixels it would cover with nothing in front that do show it
+/// (0 for an apple outside the view).
+pub fn visible_fractions(frame: &Frame, world_from_camera: &DAffine3, apples: &[TrueApple]) -> Vec<f64> {
+    let k = &frame.intrinsics;
+    let camera_from_world = world_from_camera.inverse();
+    apples
+        .iter()
+        .map(|apple| {
+            let c = camera_from_world.transform_point3(apple.center);
+            let distance = c.length();
+            if distance <= apple.radius || c.z <= 0.0 {
+                return 0.0;
+            }
+            // Bounding box of the silhouette cone's image.
+            let axis = c / distance;
+            let sin_a = apple.radius / distance;
+            let (u_axis, v_axis) = (axis.any_orthonormal_vector(), axis.cross(axis.any_orthonormal_vector()));
+            let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+            for i in 0..32 {
+                let t = i as f64 / 32.0 * std::f64::consts::TAU;
+                let d = axis * (1.0 - sin_a * sin_a).sqrt() + (u_axis * t.cos() + v_axis * t.sin()) * sin_a;
+                if d.z <= 1e-6 {
+                    return 0.0;
+                }
+                let (u, v) = (k.fx * d.x / d.z + k.cx, k.fy * d.y / d.z + k.cy);
+                (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+            }
+            let clamp_u = |x: f64| x.clamp(0.0, k.width as f64 - 1.0) as usize;
+            let clamp_v = |x: f64| x.clamp(0.0, k.height as f64 - 1.0) as usize;
+            let (mut covered, mut shown) = (0usize, 0usize);
+            for v in clamp_v(v0.floor())..=clamp_v(v1.ceil()) {
+                for u in clamp_u(u0.floor())..=clamp_u(u1.ceil()) {
+                    let d = k.ray(u as f64, v as f64).as_dvec3().normalize();
+                    let along = d.dot(c);
+                    if along > 0.0 && (c - d * along).length_squared() <= apple.radius * apple.radius {
+                        covered += 1;
+                        shown += (frame.hit[v * k.width as usize + u] == apple.hit_id) as usize;
+                    }
+                }
+            }
+            if covered == 0 { 0.0 } else { shown as f64 / covered as f64 }
+        })
+        .collect()
+}
+
+/// How detections compare with the apples views really show; scores of several views add up.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DetectionScore {
+    pub detections: usize,
+    /// Detections whose centre lies inside a real apple seen in the view.
+    pub true_positives: usize,
+    /// Apples at least half visible.
+    pub targets: usize,
+    /// Of those, the ones some detection found.
+    pub found: usize,
+    /// For each found target: distance between detected and true centre, metres.
+    pub center_errors: Vec<f64>,
+    /// For each found target: |detected − true| / true radius.
+    pub radius_errors: Vec<f64>,
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+}
+
+impl DetectionScore {
+    pub fn precision(&self) -> f64 {
+        if self.detections == 0 { 1.0 } else { self.true_positives as f64 / self.detections as f64 }
+    }
+
+    pub fn recall(&self) -> f64 {
+        if self.targets == 0 { 1.0 } else { self.found as f64 / self.targets as f64 }
+    }
+
+    pub fn median_center_error_m(&self) -> f64 {
+        median(&self.center_errors)
+    }
+
+    pub fn median_radius_error(&self) -> f64 {
+        median(&self.radius_errors)
+    }
+
+    pub fn add(&mut self, other: &DetectionScore) {
+        self.detections += other.detections;
+        self.true_positives += other.true_positives;
+        self.targets += other.targets;
+        self.found += other.found;
+        self.center_errors.extend(&other.center_errors);
+        self.radius_errors.extend(&other.radius_errors);
+    }
+}
+
+/// Matches each detection (centre, radius) to the real apple its centre falls in, if any, and
+/// scores one view. `visible` is each apple's visible fraction in the view.
+pub fn score_detections(detections: &[(DVec3, f64)], apples: &[TrueApple], visible: &[f64]) -> DetectionScore {
+    let mut score = DetectionScore { detections: detections.len(), ..Default::default() };
+    let mut best = vec![None::<(f64, f64)>; apples.len()];
+    for &(center, radius) in detections {
+        let nearest = (0..apples.len()).filter(|&i| visible[i] > 0.0).map(|i| (i, apples[i].center.distance(center))).min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, d)) = nearest
+            && d < apples[i].radius
+        {
+            score.true_positives += 1;
+            let radius_error = (radius - apples[i].radius).abs() / apples[i].radius;
+            if best[i].is_none_or(|b| d < b.0) {
+                best[i] = Some((d, radius_error));
+            }
+        }
+    }
+    for i in (0..apples.len()).filter(|&i| visible[i] >= 0.5) {
+        score.targets += 1;
+        if let Some((d, r)) = best[i] {
+            score.found += 1;
+            score.center_errors.push(d);
+            score.radius_errors.push(r);
+        }
+    }
+    score
+}

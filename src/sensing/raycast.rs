@@ -1,0 +1,361 @@
+//! Exact ray casting against Pomona's primitives (spheres, capsules, oriented boxes), with a
+//! bounding volume hierarchy. Pure: no Bevy, no Rapier.
+//!
+//! Rapier's own ray cast is iterative for capsules and was found several millimetres off on thin
+//! twigs, so the cameras use these closed-form tests instead: the sphere and capsule quadratics
+//! (the capsule's written with cross products, which avoids the cancellation of the usual
+//! dot-product form for long thin capsules), and the slab test in the box's own frame. The BVH is
+//! built with a binned surface-area heuristic and traversed nearest child first; it changes
+//! which primitives are tested, never the result of a test, so it returns exactly what testing
+//! every primitive returns ([`RayScene::cast_brute_force`], used as the reference in tests).
+
+use glam::{Mat3, Vec3};
+
+/// A primitive in world coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    Sphere { center: Vec3, radius: f32 },
+    Capsule { a: Vec3, b: Vec3, radius: f32 },
+    /// `rotation` maps box axes to world axes.
+    Cuboid { center: Vec3, rotation: Mat3, half_extents: Vec3 },
+}
+
+impl Shape {
+    fn bounds(&self) -> (Vec3, Vec3) {
+        match *self {
+            Shape::Sphere { center, radius } => (center - Vec3::splat(radius), center + Vec3::splat(radius)),
+            Shape::Capsule { a, b, radius } => (a.min(b) - Vec3::splat(radius), a.max(b) + Vec3::splat(radius)),
+            Shape::Cuboid { center, rotation, half_extents } => {
+                let extent = rotation.x_axis.abs() * half_extents.x + rotation.y_axis.abs() * half_extents.y + rotation.z_axis.abs() * half_extents.z;
+                (center - extent, center + extent)
+            }
+        }
+    }
+
+    /// Distance along the unit ray `dir` from `origin` to the first surface point with
+    /// `t_min < t < t_max`, and the outward normal there.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<(f32, Vec3)> {
+        match *self {
+            Shape::Sphere { center, radius } => {
+                let oc = origin - center;
+                let b = oc.dot(dir);
+                let c = oc.length_squared() - radius * radius;
+                let h = b * b - c;
+                if h < 0.0 {
+                    return None;
+                }
+                let s = h.sqrt();
+                let t = if -b - s > t_min { -b - s } else { -b + s };
+                (t > t_min && t < t_max).then(|| (t, (origin + dir * t - center) / radius))
+            }
+            Shape::Capsule { a, b, radius } => {
+                let ba = b - a;
+                let oa = origin - a;
+                let baba = ba.length_squared();
+                let p = ba.cross(dir);
+                let q = ba.cross(oa);
+                let qa = p.length_squared();
+                let qb = p.dot(q);
+                let qc = q.length_squared() - radius * radius * baba;
+                let h = qb * qb - qa * qc;
+                if h < 0.0 {
+                    return None;
+                }
+                let mut best: Option<(f32, Vec3)> = None;
+                if qa > 1e-12 {
+                    let t = (-qb - h.sqrt()) / qa;
+                    let y = oa.dot(ba) + t * dir.dot(ba);
+                    if y > 0.0 && y < baba && t > t_min && t < t_max {
+                        let axis_point = a + ba * (y / baba);
+                        return Some((t, (origin + dir * t - axis_point) / radius));
+                    }
+                }
+                // The ray misses the cylinder body where it would hit it: try the end spheres.
+                for end in [a, b] {
+                    if let Some(hit) = (Shape::Sphere { center: end, radius }).intersect(origin, dir, t_min, best.map_or(t_max, |h| h.0)) {
+                        best = Some(hit);
+                    }
+                }
+                best
+            }
+            Shape::Cuboid { center, rotation, half_extents } => {
+                let o = rotation.transpose() * (origin - center);
+                let d = rotation.transpose() * dir;
+                let inv = d.recip();
+                let t0 = (-half_extents - o) * inv;
+                let t1 = (half_extents - o) * inv;
+                let near = t0.min(t1);
+                let far = t0.max(t1);
+                let t_enter = near.max_element();
+                let t_exit = far.min_element();
+                if t_enter > t_exit || t_exit <= t_min || t_enter >= t_max {
+                    return None;
+                }
+                let (t, axis_t) = if t_enter > t_min { (t_enter, near) } else { (t_exit, far) };
+                let mut n = Vec3::ZERO;
+                let k = if axis_t.x == t { 0 } else if axis_t.y == t { 1 } else { 2 };
+                n[k] = if t == t_enter { -d[k].signum() } else { d[k].signum() };
+                (t < t_max).then(|| (t, rotation * n))
+            }
+        }
+    }
+}
+
+/// The first thing a ray hits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the (unit) ray.
+    pub t: f32,
+    /// Index of the primitive in the list the scene was built from.
+    pub id: u32,
+    pub normal: Vec3,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    min: Vec3,
+    max: Vec3,
+    /// Leaf: first primitive; inner node: index of the left child (the right one follows it).
+    first: u32,
+    /// Number of primitives in a leaf, 0 for an inner node.
+    count: u32,
+}
+
+/// Primitives and their BVH.
+#[derive(Clone, Debug, Default)]
+pub struct RayScene {
+    shapes: Vec<Shape>,
+    /// `ids[i]` is the caller's index of `shapes[i]` (shapes are reordered for the BVH).
+    ids: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+const LEAF_SIZE: usize = 4;
+const BINS: usize = 12;
+
+fn surface_area(min: Vec3, max: Vec3) -> f32 {
+    let e = (max - min).max(Vec3::ZERO);
+    2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+}
+
+impl RayScene {
+    /// Builds the BVH over `shapes`; hits report indices into this list.
+    pub fn new(shapes: &[Shape]) -> Self {
+        let bounds: Vec<(Vec3, Vec3)> = shapes.iter().map(Shape::bounds).collect();
+        let mut order: Vec<u32> = (0..shapes.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * shapes.len().max(1));
+        nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, first: 0, count: 0 });
+        if !shapes.is_empty() {
+            build(&bounds, &mut order, 0, shapes.len(), 0, &mut nodes);
+        }
+        Self { shapes: order.iter().map(|&i| shapes[i as usize]).collect(), ids: order, nodes }
+    }
+
+    pub fn len(&self) -> usize {
+        self.shapes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.shapes.is_empty()
+    }
+
+    /// The nearest hit with `t_min < t < t_max` along the unit ray.
+    pub fn cast(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<Hit> {
+        if self.shapes.is_empty() {
+            return None;
+        }
+        let inv = dir.recip();
+        let mut best: Option<(f32, usize, Vec3)> = None;
+        let mut t_far = t_max;
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if node.count > 0 {
+                let start = node.first as usize;
+                for (k, shape) in self.shapes[start..start + node.count as usize].iter().enumerate() {
+                    if let Some((t, n)) = shape.intersect(origin, dir, t_min, t_far) {
+                        t_far = t;
+                        best = Some((t, start + k, n));
+                    }
+                }
+                continue;
+            }
+            let (l, r) = (node.first as usize, node.first as usize + 1);
+            let tl = slab(&self.nodes[l], origin, inv, t_far);
+            let tr = slab(&self.nodes[r], origin, inv, t_far);
+            // Push the far child first so the near one is visited first.
+            match (tl, tr) {
+                (Some(a), Some(b)) => {
+                    let (near, far) = if a <= b { (l, r) } else { (r, l) };
+                    stack[top] = far as u32;
+                    stack[top + 1] = near as u32;
+                    top += 2;
+                }
+                (Some(_), None) => {
+                    stack[top] = l as u32;
+                    top += 1;
+                }
+                (None, Some(_)) => {
+                    stack[top] = r as u32;
+                    top += 1;
+                }
+                (None, None) => {}
+            }
+        }
+        best.map(|(t, i, normal)| Hit { t, id: self.ids[i], normal })
+    }
+
+    /// The same as [`cast`](Self::cast) by testing every primitive: the reference.
+    pub fn cast_brute_force(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        for (i, shape) in self.shapes.iter().enumerate() {
+            if let Some((t, normal)) = shape.intersect(origin, dir, t_min, best.map_or(t_max, |b| b.t)) {
+                best = Some(Hit { t, id: self.ids[i], normal });
+            }
+        }
+        best
+    }
+}
+
+/// Entry distance of the ray into the node's box, if it enters before `t_far`.
+#[inline]
+fn slab(node: &Node, origin: Vec3, inv: Vec3, t_far: f32) -> Option<f32> {
+    let t0 = (node.min - origin) * inv;
+    let t1 = (node.max - origin) * inv;
+    let t_enter = t0.min(t1).max_element().max(0.0);
+    let t_exit = t0.max(t1).min_element().min(t_far);
+    (t_enter <= t_exit).then_some(t_enter)
+}
+
+fn build(bounds: &[(Vec3, Vec3)], order: &mut [u32], start: usize, end: usize, node: usize, nodes: &mut Vec<Node>) {
+    let (mut min, mut max) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    let (mut cmin, mut cmax) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for &i in &order[start..end] {
+        let (lo, hi) = bounds[i as usize];
+        min = min.min(lo);
+        max = max.max(hi);
+        let c = (lo + hi) * 0.5;
+        cmin = cmin.min(c);
+        cmax = cmax.max(c);
+    }
+    let count = end - start;
+    nodes[node] = Node { min, max, first: start as u32, count: count as u32 };
+    if count <= LEAF_SIZE {
+        return;
+    }
+    // Binned SAH over the centroid bounds' axes.
+    let leaf_cost = count as f32 * surface_area(min, max);
+    let mut best: Option<(f32, usize, f32)> = None;
+    for axis in 0..3 {
+        let extent = cmax[axis] - cmin[axis];
+        if extent <= 1e-9 {
+            continue;
+        }
+        let mut bins = [(Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY), 0usize); BINS];
+        let bin_of = |c: f32| (((c - cmin[axis]) / extent * BINS as f32) as usize).min(BINS - 1);
+        for &i in &order[start..end] {
+            let (lo, hi) = bounds[i as usize];
+            let b = &mut bins[bin_of((lo[axis] + hi[axis]) * 0.5)];
+            b.0 = b.0.min(lo);
+            b.1 = b.1.max(hi);
+            b.2 += 1;
+        }
+        for split in 1..BINS {
+            let side = |range: std::ops::Range<usize>| {
+                range.fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY), 0usize), |acc, k| {
+                    (acc.0.min(bins[k].0), acc.1.max(bins[k].1), acc.2 + bins[k].2)
+                })
+            };
+            let (l, r) = (side(0..split), side(split..BINS));
+            if l.2 == 0 || r.2 == 0 {
+                continue;
+            }
+            let cost = l.2 as f32 * surface_area(l.0, l.1) + r.2 as f32 * surface_area(r.0, r.1);
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, axis, cmin[axis] + extent * split as f32 / BINS as f32));
+            }
+        }
+    }
+    let mid = match best {
+        Some((cost, axis, plane)) if cost < leaf_cost || count > 16 => {
+            let slice = &mut order[start..end];
+            let mut left = 0;
+            for k in 0..slice.len() {
+                let (lo, hi) = bounds[slice[k] as usize];
+                if (lo[axis] + hi[axis]) * 0.5 < plane {
+                    slice.swap(left, k);
+                    left += 1;
+                }
+            }
+            start + left
+        }
+        // All centroids in one place (or a split does not pay): split the list in half.
+        _ if count > 16 => start + count / 2,
+        _ => return,
+    };
+    let mid = if mid == start || mid == end { start + count / 2 } else { mid };
+    let left = nodes.len();
+    nodes.push(nodes[node]);
+    nodes.push(nodes[node]);
+    nodes[node] = Node { min, max, first: left as u32, count: 0 };
+    build(bounds, order, start, mid, left, nodes);
+    build(bounds, order, mid, end, left + 1, nodes);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn closed_form_hits() {
+        let o = Vec3::ZERO;
+        let sphere = Shape::Sphere { center: Vec3::new(0.0, 0.0, 2.0), radius: 0.5 };
+        assert_eq!(sphere.intersect(o, Vec3::Z, 0.0, 10.0).unwrap().0, 1.5);
+        let capsule = Shape::Capsule { a: Vec3::new(-1.0, 0.0, 3.0), b: Vec3::new(1.0, 0.0, 3.0), radius: 0.25 };
+        let (t, n) = capsule.intersect(o, Vec3::Z, 0.0, 10.0).unwrap();
+        assert!((t - 2.75).abs() < 1e-6 && (n + Vec3::Z).length() < 1e-5);
+        // Through the end cap: aim at the tip of the capsule's end sphere.
+        let d = Vec3::new(1.2, 0.0, 3.0).normalize();
+        let (t, _) = capsule.intersect(o, d, 0.0, 10.0).unwrap();
+        let p = d * t;
+        assert!(((p - Vec3::new(1.0, 0.0, 3.0)).length() - 0.25).abs() < 1e-5);
+        let cuboid = Shape::Cuboid { center: Vec3::new(0.0, 0.0, 5.0), rotation: Mat3::from_rotation_x(0.3), half_extents: Vec3::new(0.5, 0.5, 0.1) };
+        let (t, n) = cuboid.intersect(o, Vec3::Z, 0.0, 10.0).unwrap();
+        assert!((t - (5.0 - 0.1 / 0.3f32.cos())).abs() < 1e-5, "{t}");
+        assert!((n - Mat3::from_rotation_x(0.3) * -Vec3::Z).length() < 1e-5);
+        assert!(cuboid.intersect(o, -Vec3::Z, 0.0, 10.0).is_none());
+    }
+
+    #[test]
+    fn bvh_agrees_with_brute_force_on_random_scenes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut shapes = Vec::new();
+        for i in 0..600 {
+            let c = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(1.0..3.0));
+            shapes.push(match i % 3 {
+                0 => Shape::Sphere { center: c, radius: rng.random_range(0.01..0.05) },
+                1 => Shape::Capsule { a: c, b: c + Vec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), 0.1), radius: rng.random_range(0.002..0.03) },
+                _ => Shape::Cuboid {
+                    center: c,
+                    rotation: Mat3::from_euler(glam::EulerRot::XYZ, rng.random(), rng.random(), rng.random()),
+                    half_extents: Vec3::new(0.04, 0.03, 0.001),
+                },
+            });
+        }
+        let scene = RayScene::new(&shapes);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let dir = Vec3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), 1.0).normalize();
+            let fast = scene.cast(Vec3::ZERO, dir, 0.0, 10.0);
+            let slow = scene.cast_brute_force(Vec3::ZERO, dir, 0.0, 10.0);
+            assert_eq!(fast.map(|h| (h.id, h.t)), slow.map(|h| (h.id, h.t)));
+            hits += fast.is_some() as usize;
+        }
+        assert!(hits > 2_000, "only {hits} hits: the test scene is too sparse to mean anything");
+    }
+}
