@@ -240,7 +240,7 @@ fn sense(scene: Arc<LoadedScene>, role: ArmRole, joints: Option<Vec<f64>>, noise
     };
     output::write_depth_png(&out.join("depth.png"), &capture.frame).map_err(|e| io_failure(&out.join("depth.png"), e))?;
     output::write_color_png(&out.join("color.png"), &capture.frame).map_err(|e| io_failure(&out.join("color.png"), e))?;
-    output::write_detections_png(&out.join("detections.png"), &capture.frame, &capture.detections).map_err(|e| io_failure(&out.join("detections.png"), e))?;
+    output::write_detections_png(&out.join("detections.png"), &capture.frame, &capture.world_from_camera, &capture.detections).map_err(|e| io_failure(&out.join("detections.png"), e))?;
     write_json("camera.json", &output::camera_json(&capture.frame, &capture.world_from_camera, &joints))?;
     write_json("colliders.json", &surfaces(app.world_mut()).to_json())?;
     write_json("detections.json", &serde_json::to_value(&capture.detections).expect("detections serialise"))?;

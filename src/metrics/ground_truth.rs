@@ -14,8 +14,9 @@ pub struct TrueApple {
     pub hit_id: u32,
 }
 
-/// For each apple, the share of the pixels it would cover with nothing in front that do show it
-/// (0 for an apple outside the view).
+/// For each apple, the share of the pixels it would cover with nothing in front (counting those
+/// beyond the image border) that do show it: 0 for an apple outside the view, below 1 for one
+/// hidden in part or cut by the border.
 pub fn visible_fractions(frame: &Frame, world_from_camera: &DAffine3, apples: &[TrueApple]) -> Vec<f64> {
     let k = &frame.intrinsics;
     let camera_from_world = world_from_camera.inverse();
@@ -41,16 +42,19 @@ pub fn visible_fractions(frame: &Frame, world_from_camera: &DAffine3, apples: &[
                 let (u, v) = (k.fx * d.x / d.z + k.cx, k.fy * d.y / d.z + k.cy);
                 (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
             }
-            let clamp_u = |x: f64| x.clamp(0.0, k.width as f64 - 1.0) as usize;
-            let clamp_v = |x: f64| x.clamp(0.0, k.height as f64 - 1.0) as usize;
+            let (w, h) = (k.width as i64, k.height as i64);
+            if u1 < -0.5 || v1 < -0.5 || u0 > w as f64 - 0.5 || v0 > h as f64 - 0.5 {
+                return 0.0;
+            }
             let (mut covered, mut shown) = (0usize, 0usize);
-            for v in clamp_v(v0.floor())..=clamp_v(v1.ceil()) {
-                for u in clamp_u(u0.floor())..=clamp_u(u1.ceil()) {
+            for v in v0.floor() as i64..=v1.ceil() as i64 {
+                for u in u0.floor() as i64..=u1.ceil() as i64 {
                     let d = k.ray(u as f64, v as f64).as_dvec3().normalize();
                     let along = d.dot(c);
                     if along > 0.0 && (c - d * along).length_squared() <= apple.radius * apple.radius {
                         covered += 1;
-                        shown += (frame.hit[v * k.width as usize + u] == apple.hit_id) as usize;
+                        let inside = (0..w).contains(&u) && (0..h).contains(&v);
+                        shown += (inside && frame.hit[(v * w + u) as usize] == apple.hit_id) as usize;
                     }
                 }
             }

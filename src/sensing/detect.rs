@@ -45,32 +45,43 @@ fn is_apple_colour(rgb: [u8; 3], s: &DetectionSpec) -> bool {
     hue.abs() <= s.hue_tolerance_deg
 }
 
-/// Connected components (4-neighbour) of the mask, as pixel-index lists, in scan order.
-fn blobs(mask: &[bool], width: usize) -> Vec<Vec<usize>> {
-    let mut seen = vec![false; mask.len()];
+/// The least depth step between neighbouring pixels that marks two different surfaces at depth
+/// `z`: 2 cm, widened with distance as far as a D435's noise (about 1 % of z² per metre).
+fn depth_step(z: f32) -> f32 {
+    0.02 + 0.03 * z * z
+}
+
+/// Connected components (4-neighbour) of the mask, as pixel-index lists, in scan order. Pixels
+/// are joined only across depth steps under [`depth_step`], so apples touching in the image but
+/// at different distances become separate blobs.
+/// Also returns each pixel's blob label (`u32::MAX` outside every blob).
+fn blobs(mask: &[bool], depth: &[f32], width: usize) -> (Vec<Vec<usize>>, Vec<u32>) {
+    let mut labels = vec![u32::MAX; mask.len()];
     let mut out = Vec::new();
     let mut stack = Vec::new();
     for start in 0..mask.len() {
-        if !mask[start] || seen[start] {
+        if !mask[start] || labels[start] != u32::MAX {
             continue;
         }
+        let label = out.len() as u32;
         let mut blob = Vec::new();
-        seen[start] = true;
+        labels[start] = label;
         stack.push(start);
         while let Some(i) = stack.pop() {
             blob.push(i);
             let (u, v) = (i % width, i / width);
             let neighbours = [(u > 0).then(|| i - 1), (u + 1 < width).then(|| i + 1), (v > 0).then(|| i - width), (i + width < mask.len()).then(|| i + width)];
             for j in neighbours.into_iter().flatten() {
-                if mask[j] && !seen[j] {
-                    seen[j] = true;
+                let continuous = depth[i] <= 0.0 || depth[j] <= 0.0 || (depth[i] - depth[j]).abs() < depth_step(depth[i]);
+                if mask[j] && labels[j] == u32::MAX && continuous {
+                    labels[j] = label;
                     stack.push(j);
                 }
             }
         }
         out.push(blob);
     }
-    out
+    (out, labels)
 }
 
 /// The cone of rays {d : d·c = cos α} through the given unit rays (least squares for more than
@@ -107,18 +118,18 @@ pub fn detect(frame: &Frame, world_from_camera: &DAffine3, settings: &DetectionS
     let (w, h) = (k.width as usize, k.height as usize);
     let mask: Vec<bool> = frame.color.iter().map(|&c| is_apple_colour(c, settings)).collect();
     let mut detections = Vec::new();
-    for blob in blobs(&mask, w) {
+    let (blobs, labels) = blobs(&mask, &frame.depth, w);
+    for (label, blob) in blobs.iter().enumerate() {
         if blob.len() < settings.min_area_px {
             continue;
         }
-        if let Some(d) = detect_blob(frame, &mask, &blob, w, h, world_from_camera, settings) {
-            detections.push(d);
-        }
+        detections.extend(detect_blob(frame, &labels, label as u32, blob, w, h, world_from_camera, settings));
     }
     detections
 }
 
-fn detect_blob(frame: &Frame, mask: &[bool], blob: &[usize], w: usize, h: usize, world_from_camera: &DAffine3, settings: &DetectionSpec) -> Option<Detection> {
+#[allow(clippy::too_many_arguments)]
+fn detect_blob(frame: &Frame, labels: &[u32], label: u32, blob: &[usize], w: usize, h: usize, world_from_camera: &DAffine3, settings: &DetectionSpec) -> Vec<Detection> {
     let k = &frame.intrinsics;
     // Silhouette: blob pixels next to a non-blob pixel that lies farther away (or has no return).
     let mut silhouette = Vec::new();
@@ -126,27 +137,32 @@ fn detect_blob(frame: &Frame, mask: &[bool], blob: &[usize], w: usize, h: usize,
     for &i in blob {
         let (u, v) = (i % w, i / w);
         let z = frame.depth[i];
-        let mut edge = false;
-        let mut occluded = false;
+        let (mut edge, mut outline, mut hidden) = (false, false, false);
         for (du, dv) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
             let (nu, nv) = (u as i64 + du, v as i64 + dv);
             if nu < 0 || nv < 0 || nu >= w as i64 || nv >= h as i64 {
-                edge = true;
-                occluded = true; // cut by the image border
+                (edge, hidden) = (true, true); // cut by the image border
                 continue;
             }
             let j = nv as usize * w + nu as usize;
-            if !mask[j] {
-                edge = true;
-                let zn = frame.depth[j];
-                if z > 0.0 && zn > 0.0 && zn < z - 0.01 {
-                    occluded = true;
-                }
+            if labels[j] == label {
+                continue;
             }
+            edge = true;
+            let zn = frame.depth[j];
+            if z <= 0.0 {
+                continue; // no depth here: the kind of edge cannot be told
+            }
+            if zn <= 0.0 || zn > z + depth_step(z) {
+                outline = true; // sky or background behind: the apple's own outline
+            } else if zn < z - depth_step(z) / 2.0 {
+                hidden = true; // something in front: its outline, not the apple's
+            }
+            // Otherwise the same surface continues (a hole in the colour mask): no outline.
         }
         if edge {
             edge_count += 1;
-            if !occluded {
+            if outline && !hidden {
                 silhouette.push((u as f64, v as f64));
             }
         }
@@ -155,73 +171,131 @@ fn detect_blob(frame: &Frame, mask: &[bool], blob: &[usize], w: usize, h: usize,
     let ray = |u: f64, v: f64| k.ray(u, v).as_dvec3().normalize();
     let directions: Vec<DVec3> = silhouette.iter().map(|&(u, v)| ray(u, v)).collect();
     let pixel_angle = 1.0 / k.fx.min(k.fy);
-    let (center_ray, alpha, inlier_ratio) = if directions.len() >= 8 {
-        // RANSAC over cones through three silhouette rays, then least squares on the inliers.
-        // Seeded by the blob's first pixel, so the same frame always gives the same result.
-        let mut rng = ChaCha8Rng::seed_from_u64(blob[0] as u64);
-        let mut best: Option<((DVec3, f64), usize)> = None;
-        let inliers_of = |c: DVec3, a: f64| directions.iter().filter(|d| (d.dot(c).clamp(-1.0, 1.0).acos() - a).abs() < 1.5 * pixel_angle).count();
-        for _ in 0..60 {
-            let mut pick = || directions[rng.random_range(0..directions.len())];
-            let Some(cone) = cone_through(&[pick(), pick(), pick()]) else { continue };
-            let inliers = inliers_of(cone.0, cone.1);
-            if best.is_none_or(|b| inliers > b.1) {
-                best = Some((cone, inliers));
-            }
-        }
-        let ((c, a), _) = best?;
-        let inliers: Vec<DVec3> = directions.iter().copied().filter(|d| (d.dot(c).clamp(-1.0, 1.0).acos() - a).abs() < 1.5 * pixel_angle).collect();
-        let (c, a) = cone_through(&inliers).unwrap_or((c, a));
-        // The outline runs through edge pixel centres: the disc reaches half a pixel further.
-        (c, a + 0.5 * pixel_angle, inliers.len() as f64 / directions.len() as f64)
+    let cones = if directions.len() >= 8 {
+        fit_cones(&directions, pixel_angle, blob[0] as u64)
     } else {
         let sum = blob.iter().fold(DVec3::ZERO, |acc, &i| acc + ray((i % w) as f64, (i / w) as f64));
-        let c = sum.normalize();
-        ((c), (area / std::f64::consts::PI).sqrt() * pixel_angle, 0.5)
+        vec![(sum.normalize(), (area / std::f64::consts::PI).sqrt() * pixel_angle, 0.5)]
     };
-    if !(alpha > 1.5 * pixel_angle && alpha < 0.6) {
-        return None;
-    }
-    let sin_alpha = alpha.sin();
-    let mut distances: Vec<f64> = blob
-        .iter()
-        .filter_map(|&i| {
-            let z = frame.depth[i] as f64;
-            if z <= 0.0 {
-                return None;
-            }
-            let ray = k.ray((i % w) as f64, (i / w) as f64).as_dvec3();
-            let range = z * ray.length();
-            let cos_beta = ray.normalize().dot(center_ray).min(1.0);
-            let sin2_beta = 1.0 - cos_beta * cos_beta;
-            if sin2_beta > (0.85 * sin_alpha).powi(2) {
-                return None;
-            }
-            Some(range / (cos_beta - (sin_alpha * sin_alpha - sin2_beta).max(0.0).sqrt()))
-        })
-        .collect();
-    if distances.is_empty() {
-        return None;
-    }
-    distances.sort_by(f64::total_cmp);
-    let distance = distances[distances.len() / 2];
-    let radius = distance * sin_alpha;
-    if radius < settings.radius_range_m.0 || radius > settings.radius_range_m.1 {
-        return None;
-    }
-    let (cu, cv) = k.project(center_ray.as_vec3())?;
-    let r = alpha.tan() * (k.fx + k.fy) / 2.0;
-    let center = world_from_camera.transform_point3(center_ray * distance);
-    let coverage = (area / (std::f64::consts::PI * r * r)).min(1.0);
     let outline_share = if edge_count > 0 { silhouette.len() as f64 / edge_count as f64 } else { 0.0 };
-    Some(Detection {
-        center_px: (cu, cv),
-        radius_px: r,
-        center,
-        radius,
-        confidence: (inlier_ratio * coverage.sqrt() * (0.5 + 0.5 * outline_share)).clamp(0.0, 1.0),
-        pixels: blob.len(),
-    })
+    cones
+        .into_iter()
+        .filter_map(|(center_ray, alpha, inlier_ratio)| {
+            if !(alpha > 1.5 * pixel_angle && alpha < 0.6) {
+                return None;
+            }
+            let sin_alpha = alpha.sin();
+            let mut distances: Vec<f64> = blob
+                .iter()
+                .filter_map(|&i| {
+                    let z = frame.depth[i] as f64;
+                    if z <= 0.0 {
+                        return None;
+                    }
+                    let ray = k.ray((i % w) as f64, (i / w) as f64).as_dvec3();
+                    let range = z * ray.length();
+                    let cos_beta = ray.normalize().dot(center_ray).min(1.0);
+                    let sin2_beta = 1.0 - cos_beta * cos_beta;
+                    if sin2_beta > (0.85 * sin_alpha).powi(2) {
+                        return None;
+                    }
+                    Some(range / (cos_beta - (sin_alpha * sin_alpha - sin2_beta).max(0.0).sqrt()))
+                })
+                .collect();
+            if distances.is_empty() {
+                return None;
+            }
+            distances.sort_by(f64::total_cmp);
+            let distance = distances[distances.len() / 2];
+            let radius = distance * sin_alpha;
+            if radius < settings.radius_range_m.0 || radius > settings.radius_range_m.1 {
+                return None;
+            }
+            if shows_background(frame, labels, label, center_ray, alpha, distance - radius) > 0.15 {
+                return None; // the fitted disc shows what lies behind it: not this apple's outline
+            }
+            let (cu, cv) = k.project(center_ray.as_vec3())?;
+            let r = alpha.tan() * (k.fx + k.fy) / 2.0;
+            let coverage = (area / (std::f64::consts::PI * r * r)).min(1.0);
+            Some(Detection {
+                center_px: (cu, cv),
+                radius_px: r,
+                center: world_from_camera.transform_point3(center_ray * distance),
+                radius,
+                confidence: (inlier_ratio * coverage.sqrt() * (0.5 + 0.5 * outline_share)).clamp(0.0, 1.0),
+                pixels: blob.len(),
+            })
+        })
+        .collect()
+}
+
+/// The share of the pixels inside a cone that show something farther than `front` (or nothing)
+/// while not belonging to the blob: an apple there would have hidden them.
+fn shows_background(frame: &Frame, labels: &[u32], label: u32, center: DVec3, alpha: f64, front: f64) -> f64 {
+    let k = &frame.intrinsics;
+    let (w, h) = (k.width as i64, k.height as i64);
+    let (u_axis, v_axis) = (center.any_orthonormal_vector(), center.cross(center.any_orthonormal_vector()));
+    let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for i in 0..16 {
+        let t = i as f64 / 16.0 * std::f64::consts::TAU;
+        let ray = center * alpha.cos() + (u_axis * t.cos() + v_axis * t.sin()) * alpha.sin();
+        let Some((u, v)) = k.project(ray.as_vec3()) else { return 1.0 };
+        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+    }
+    let cos_alpha = alpha.cos();
+    let (mut inside, mut behind) = (0usize, 0usize);
+    for v in (v0.floor() as i64).max(0)..=(v1.ceil() as i64).min(h - 1) {
+        for u in (u0.floor() as i64).max(0)..=(u1.ceil() as i64).min(w - 1) {
+            let ray = k.ray(u as f64, v as f64).as_dvec3();
+            let cos_beta = ray.normalize().dot(center);
+            // Only the disc's inner part: its rim is where the fit may be a pixel off.
+            if cos_beta < cos_alpha + (1.0 - cos_alpha) * 0.3 {
+                continue;
+            }
+            inside += 1;
+            let i = (v * w + u) as usize;
+            let range = frame.depth[i] as f64 * ray.length();
+            if labels[i] != label && (frame.depth[i] <= 0.0 || range > front + depth_step(frame.depth[i]) as f64) {
+                behind += 1;
+            }
+        }
+    }
+    if inside == 0 { 1.0 } else { behind as f64 / inside as f64 }
+}
+
+/// Sequential RANSAC: the cones (centre ray, angular radius, share of the outline on it) that
+/// explain a blob's outline rays, best first. One blob can hold several apples that touch in the
+/// image at nearly the same depth; each leaves its own arc of outline. Seeded by `seed`, so the
+/// same frame always gives the same result.
+fn fit_cones(directions: &[DVec3], pixel_angle: f64, seed: u64) -> Vec<(DVec3, f64, f64)> {
+    const MAX_APPLES_PER_BLOB: usize = 4;
+    let tolerance = 1.5 * pixel_angle;
+    let on_cone = |d: &DVec3, c: DVec3, a: f64| (d.dot(c).clamp(-1.0, 1.0).acos() - a).abs() < tolerance;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut remaining: Vec<DVec3> = directions.to_vec();
+    let mut cones = Vec::new();
+    while cones.len() < MAX_APPLES_PER_BLOB && remaining.len() >= 8 {
+        let mut best: Option<((DVec3, f64), usize)> = None;
+        for _ in 0..60 {
+            let mut pick = || remaining[rng.random_range(0..remaining.len())];
+            let Some((c, a)) = cone_through(&[pick(), pick(), pick()]) else { continue };
+            let inliers = remaining.iter().filter(|d| on_cone(d, c, a)).count();
+            if best.is_none_or(|b| inliers > b.1) {
+                best = Some(((c, a), inliers));
+            }
+        }
+        let Some(((c, a), count)) = best else { break };
+        // Later cones must explain a fair share of the outline, or they are fitting noise.
+        if count < 8 || (!cones.is_empty() && count < directions.len() / 5) {
+            break;
+        }
+        let inliers: Vec<DVec3> = remaining.iter().copied().filter(|d| on_cone(d, c, a)).collect();
+        let (c, a) = cone_through(&inliers).unwrap_or((c, a));
+        remaining.retain(|d| !on_cone(d, c, a));
+        // The outline runs through edge pixel centres: the disc reaches half a pixel further.
+        cones.push((c, a + 0.5 * pixel_angle, inliers.len() as f64 / directions.len() as f64));
+    }
+    cones
 }
 
 /// An apple known from earlier frames.

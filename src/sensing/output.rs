@@ -48,16 +48,29 @@ pub fn camera_json(frame: &Frame, world_from_camera: &DAffine3, joints: &[f64]) 
     })
 }
 
-/// `detections.png`: the colour image with each detection's circle drawn in yellow.
-pub fn write_detections_png(path: &Path, frame: &Frame, detections: &[super::detect::Detection]) -> std::io::Result<()> {
-    let (w, h) = (frame.intrinsics.width as i64, frame.intrinsics.height as i64);
+/// `detections.png`: the colour image with each detected apple's outline (the exact image of the
+/// detected sphere) drawn in yellow.
+pub fn write_detections_png(path: &Path, frame: &Frame, world_from_camera: &DAffine3, detections: &[super::detect::Detection]) -> std::io::Result<()> {
+    let k = &frame.intrinsics;
+    let (w, h) = (k.width as i64, k.height as i64);
+    let camera_from_world = world_from_camera.inverse();
     let mut color = frame.color.clone();
     for d in detections {
-        let steps = (d.radius_px * 8.0).max(32.0) as usize;
-        for k in 0..steps {
-            let a = k as f64 / steps as f64 * std::f64::consts::TAU;
-            for dr in [-0.5, 0.5] {
-                let (u, v) = ((d.center_px.0 + (d.radius_px + dr) * a.cos()).round() as i64, (d.center_px.1 + (d.radius_px + dr) * a.sin()).round() as i64);
+        let c = camera_from_world.transform_point3(d.center);
+        let distance = c.length();
+        if distance <= d.radius {
+            continue;
+        }
+        let axis = c / distance;
+        let sin_a = d.radius / distance;
+        let (u_axis, v_axis) = (axis.any_orthonormal_vector(), axis.cross(axis.any_orthonormal_vector()));
+        let steps = 720;
+        for i in 0..steps {
+            let t = i as f64 / steps as f64 * std::f64::consts::TAU;
+            let ray = axis * (1.0 - sin_a * sin_a).sqrt() + (u_axis * t.cos() + v_axis * t.sin()) * sin_a;
+            let Some((u, v)) = k.project(ray.as_vec3()) else { continue };
+            for (du, dv) in [(0, 0), (1, 0), (0, 1)] {
+                let (u, v) = (u.round() as i64 + du, v.round() as i64 + dv);
                 if (0..w).contains(&u) && (0..h).contains(&v) {
                     color[(v * w + u) as usize] = [255, 230, 0];
                 }
@@ -65,5 +78,5 @@ pub fn write_detections_png(path: &Path, frame: &Frame, detections: &[super::det
         }
     }
     let data: Vec<u8> = color.iter().flatten().copied().collect();
-    write_png(path, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+    write_png(path, k.width, k.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
 }

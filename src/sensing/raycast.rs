@@ -9,7 +9,7 @@
 //! which primitives are tested, never the result of a test, so it returns exactly what testing
 //! every primitive returns ([`RayScene::cast_brute_force`], used as the reference in tests).
 
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec3, Vec3A};
 
 /// A primitive in world coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,8 +114,8 @@ pub struct Hit {
 
 #[derive(Clone, Copy, Debug)]
 struct Node {
-    min: Vec3,
-    max: Vec3,
+    min: Vec3A,
+    max: Vec3A,
     /// Leaf: first primitive; inner node: index of the left child (the right one follows it).
     first: u32,
     /// Number of primitives in a leaf, 0 for an inner node.
@@ -131,8 +131,8 @@ pub struct RayScene {
     nodes: Vec<Node>,
 }
 
-const LEAF_SIZE: usize = 4;
-const BINS: usize = 12;
+const LEAF_SIZE: usize = 2;
+const BINS: usize = 16;
 
 fn surface_area(min: Vec3, max: Vec3) -> f32 {
     let e = (max - min).max(Vec3::ZERO);
@@ -145,7 +145,7 @@ impl RayScene {
         let bounds: Vec<(Vec3, Vec3)> = shapes.iter().map(Shape::bounds).collect();
         let mut order: Vec<u32> = (0..shapes.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * shapes.len().max(1));
-        nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, first: 0, count: 0 });
+        nodes.push(Node { min: Vec3A::ZERO, max: Vec3A::ZERO, first: 0, count: 0 });
         if !shapes.is_empty() {
             build(&bounds, &mut order, 0, shapes.len(), 0, &mut nodes);
         }
@@ -165,7 +165,8 @@ impl RayScene {
         if self.shapes.is_empty() {
             return None;
         }
-        let inv = dir.recip();
+        let inv = Vec3A::from(dir).recip();
+        let origin_a = Vec3A::from(origin);
         let mut best: Option<(f32, usize, Vec3)> = None;
         let mut t_far = t_max;
         let mut stack = [0u32; 64];
@@ -184,8 +185,8 @@ impl RayScene {
                 continue;
             }
             let (l, r) = (node.first as usize, node.first as usize + 1);
-            let tl = slab(&self.nodes[l], origin, inv, t_far);
-            let tr = slab(&self.nodes[r], origin, inv, t_far);
+            let tl = slab(&self.nodes[l], origin_a, inv, t_far);
+            let tr = slab(&self.nodes[r], origin_a, inv, t_far);
             // Push the far child first so the near one is visited first.
             match (tl, tr) {
                 (Some(a), Some(b)) => {
@@ -222,7 +223,7 @@ impl RayScene {
 
 /// Entry distance of the ray into the node's box, if it enters before `t_far`.
 #[inline]
-fn slab(node: &Node, origin: Vec3, inv: Vec3, t_far: f32) -> Option<f32> {
+fn slab(node: &Node, origin: Vec3A, inv: Vec3A, t_far: f32) -> Option<f32> {
     let t0 = (node.min - origin) * inv;
     let t1 = (node.max - origin) * inv;
     let t_enter = t0.min(t1).max_element().max(0.0);
@@ -242,7 +243,7 @@ fn build(bounds: &[(Vec3, Vec3)], order: &mut [u32], start: usize, end: usize, n
         cmax = cmax.max(c);
     }
     let count = end - start;
-    nodes[node] = Node { min, max, first: start as u32, count: count as u32 };
+    nodes[node] = Node { min: min.into(), max: max.into(), first: start as u32, count: count as u32 };
     if count <= LEAF_SIZE {
         return;
     }
@@ -300,7 +301,7 @@ fn build(bounds: &[(Vec3, Vec3)], order: &mut [u32], start: usize, end: usize, n
     let left = nodes.len();
     nodes.push(nodes[node]);
     nodes.push(nodes[node]);
-    nodes[node] = Node { min, max, first: left as u32, count: 0 };
+    nodes[node] = Node { min: min.into(), max: max.into(), first: left as u32, count: 0 };
     build(bounds, order, start, mid, left, nodes);
     build(bounds, order, mid, end, left + 1, nodes);
 }
