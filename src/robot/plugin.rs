@@ -13,7 +13,7 @@ use super::model::{LinkGeometry, LinkShape, RobotModel};
 use crate::app::{CurrentScene, SimClock, SimSettings, SimSystems};
 use crate::motion::{MotionLimits, Motion, MoveError, MoveStatus};
 use crate::scene::layout::PartKind;
-use crate::scene::ArmRole;
+use crate::scene::{ArmRole, ScanSpec};
 use crate::world::{WorldPart, groups};
 
 pub(crate) fn plugin(app: &mut App) {
@@ -108,18 +108,18 @@ fn link_collider(shapes: &[LinkShape]) -> Option<Collider> {
 fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
     let scene = &scene.0;
     for (index, (spec, model)) in scene.spec.arms.iter().zip(&scene.robots).enumerate() {
-        let dof = model.actuated_joints().len();
-        let q = if spec.initial_joints.is_empty() { vec![0.0; dof] } else { spec.initial_joints.clone() };
         // Scene validation checked that both links exist.
         let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
         let camera = ArmKinematics::new(model, &spec.camera.link).expect("validated camera link");
+        let world_from_base = base_pose(spec.base.position, spec.base.yaw);
+        let q = if spec.initial_joints.is_empty() { scan_start(spec, &camera, &world_from_base) } else { spec.initial_joints.clone() };
         let r = spec.camera.mount_rpy;
         let camera_mount = DAffine3::from_rotation_translation(DQuat::from_euler(EulerRot::ZYX, r.z, r.y, r.x), spec.camera.mount_translation);
         let mut arm = Arm {
             role: spec.role,
             index,
             model: Arc::new(model.clone()),
-            world_from_base: base_pose(spec.base.position, spec.base.yaw),
+            world_from_base,
             tcp,
             camera,
             camera_mount,
@@ -154,6 +154,18 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
         }
         commands.entity(arm_entity).insert(arm);
     }
+}
+
+/// Where an arm without `initial_joints` starts: its camera at the first step of its scan, looking
+/// level (elbow up), or all joints zero if IK cannot reach that.
+fn scan_start(spec: &crate::scene::ArmSpec, camera: &ArmKinematics, world_from_base: &DAffine3) -> Vec<f64> {
+    const ELBOW_UP: [f64; 6] = [0.0, -2.0, 2.0, 0.0, 1.0, -3.1];
+    let scan = ScanSpec { pitches_deg: vec![0.0], steps: 1, ..spec.scan() };
+    let pose = crate::motion::scan::camera_poses(&scan, world_from_base)[0];
+    let seed = &ELBOW_UP[..camera.chain.dof().min(6)];
+    let mut seed = seed.to_vec();
+    seed.resize(camera.chain.dof(), 0.0);
+    camera.solve_nearest(&(world_from_base.inverse() * pose), &seed).unwrap_or_else(|_| vec![0.0; camera.chain.dof()])
 }
 
 impl Arm {

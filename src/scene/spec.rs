@@ -122,7 +122,8 @@ pub struct ArmSpec {
     /// URDF file, relative to the `assets/` folder (default `urdf/ur5.urdf`).
     #[serde(default = "default_urdf")]
     pub urdf: String,
-    /// Joint angles at the start, radians, one per actuated joint of the URDF.
+    /// Joint angles at the start, radians, one per actuated joint of the URDF (default: the camera
+    /// at the first step of the arm's scan, looking level).
     #[serde(default)]
     pub initial_joints: Vec<f64>,
     /// The link whose pose IK targets and Cartesian moves refer to (default: `tcp` if the URDF has

@@ -9,7 +9,7 @@ pub mod output;
 mod plugin;
 pub mod raycast;
 
-pub use plugin::{Capture, CaptureTiming, SensorFrames, Surface, Surfaces, capture, capture_timed, plugin, surfaces};
+pub use plugin::{Capture, CaptureTiming, SensorFrames, Surface, Surfaces, capture, capture_timed, plugin, preview, surfaces};
 
 use glam::{DAffine3, DQuat, Mat3, Vec3};
 

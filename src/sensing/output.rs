@@ -51,6 +51,13 @@ pub fn camera_json(frame: &Frame, world_from_camera: &DAffine3, joints: &[f64]) 
 /// `detections.png`: the colour image with each detected apple's outline (the exact image of the
 /// detected sphere) drawn in yellow.
 pub fn write_detections_png(path: &Path, frame: &Frame, world_from_camera: &DAffine3, detections: &[super::detect::Detection]) -> std::io::Result<()> {
+    let color = outline_detections(frame, world_from_camera, detections);
+    let data: Vec<u8> = color.iter().flatten().copied().collect();
+    write_png(path, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+}
+
+/// The frame's colour image with each detection's outline drawn in yellow.
+pub fn outline_detections(frame: &Frame, world_from_camera: &DAffine3, detections: &[super::detect::Detection]) -> Vec<[u8; 3]> {
     let k = &frame.intrinsics;
     let (w, h) = (k.width as i64, k.height as i64);
     let camera_from_world = world_from_camera.inverse();
@@ -77,6 +84,22 @@ pub fn write_detections_png(path: &Path, frame: &Frame, world_from_camera: &DAff
             }
         }
     }
-    let data: Vec<u8> = color.iter().flatten().copied().collect();
-    write_png(path, k.width, k.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+    color
+}
+
+/// A false-colour picture of a depth image: near is warm, far is cool, no return is black.
+pub fn depth_colormap(frame: &Frame, near: f32, far: f32) -> Vec<[u8; 3]> {
+    frame
+        .depth
+        .iter()
+        .map(|&z| {
+            if z <= 0.0 {
+                return [0, 0, 0];
+            }
+            let t = ((z - near) / (far - near)).clamp(0.0, 1.0);
+            // Red → yellow → green → cyan → blue.
+            let ramp = |x: f32| (x.clamp(0.0, 1.0) * 255.0) as u8;
+            [ramp(2.0 - 4.0 * t), ramp(if t < 0.5 { 4.0 * t } else { 4.0 - 4.0 * t }), ramp(4.0 * t - 2.0)]
+        })
+        .collect()
 }

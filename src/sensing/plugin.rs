@@ -185,6 +185,30 @@ pub fn capture(world: &mut World, role: ArmRole, noise: Option<bool>) -> Capture
 
 /// [`capture`], also telling how long rendering and detection took (wall clock; for reports only).
 pub fn capture_timed(world: &mut World, role: ArmRole, noise: Option<bool>) -> (Capture, CaptureTiming) {
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let arm_spec = scene.spec.arms.iter().find(|a| a.role == role).expect("a scene has both arms");
+    let frame_index = {
+        let mut frames = world.resource_mut::<SensorFrames>();
+        let counter = match role {
+            ArmRole::Grasp => &mut frames.grasp,
+            ArmRole::Search => &mut frames.search,
+        };
+        *counter += 1;
+        *counter
+    };
+    let noise_seed = noise
+        .unwrap_or(arm_spec.camera.noise)
+        .then(|| world.resource::<SimRng>().stream(&format!("sensing.noise.{}.{frame_index}", role.name())).next_u64());
+    take(world, role, noise_seed)
+}
+
+/// What `role`'s camera sees now, without noise, leaving the simulation untouched (no frame is
+/// counted): for the viewer's camera panels.
+pub fn preview(world: &mut World, role: ArmRole) -> Capture {
+    take(world, role, None).0
+}
+
+fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, CaptureTiming) {
     let started = std::time::Instant::now();
     let scene = world.resource::<CurrentScene>().0.clone();
     let arm_spec = scene.spec.arms.iter().find(|a| a.role == role).expect("a scene has both arms");
@@ -195,17 +219,7 @@ pub fn capture_timed(world: &mut World, role: ArmRole, noise: Option<bool>) -> (
     let intrinsics = Intrinsics::from_spec(&arm_spec.camera);
     let range = DepthRange { min: arm_spec.camera.min_range_m as f32, max: arm_spec.camera.max_range_m as f32 };
     let mut frame = surfaces(world).render(&world_from_camera, &intrinsics, range);
-    let frame_index = {
-        let mut frames = world.resource_mut::<SensorFrames>();
-        let counter = match role {
-            ArmRole::Grasp => &mut frames.grasp,
-            ArmRole::Search => &mut frames.search,
-        };
-        *counter += 1;
-        *counter
-    };
-    if noise.unwrap_or(arm_spec.camera.noise) {
-        let seed = world.resource::<SimRng>().stream(&format!("sensing.noise.{}.{frame_index}", role.name())).next_u64();
+    if let Some(seed) = noise_seed {
         apply_noise(&mut frame, &Noise::default(), seed);
     }
     let rendered = std::time::Instant::now();

@@ -28,12 +28,12 @@ impl OrbitCamera {
 }
 
 fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>) {
-    // Look at the middle of the arms and the tree, from behind and above the arms.
+    // Frame the arms and the tree, from behind and above the arms.
     let scene = &scene.0;
     let mut points: Vec<Vec3> = scene.spec.arms.iter().map(|a| a.base.position.as_vec3()).collect();
-    points.extend(scene.geometry.apples.iter().map(|a| a.position.as_vec3()));
-    let focus = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32 + Vec3::Z * 0.3;
-    let orbit = OrbitCamera { focus, distance: 3.0, yaw: -1.85, pitch: 0.35 };
+    points.extend(scene.geometry.branches.iter().flat_map(|b| [b.a.as_vec3(), b.b.as_vec3()]));
+    let (lo, hi) = points.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let orbit = OrbitCamera { focus: (lo + hi) / 2.0, distance: ((hi - lo).length() * 1.25).max(3.4), yaw: -1.85, pitch: 0.35 };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));
     commands.spawn((
         DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: true, ..default() },

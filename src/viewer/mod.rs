@@ -2,6 +2,7 @@
 //! and input. Nothing here changes the simulation.
 
 mod camera;
+mod feeds;
 mod hud;
 mod parts;
 mod screenshot;
@@ -33,7 +34,7 @@ impl Plugin for ViewerPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin));
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin));
         if let Some(path) = &self.options.screenshot {
             app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
         }
