@@ -11,7 +11,7 @@ use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{Outcome, RunReport};
+use crate::metrics::{AppleOutcome, Outcome, RunReport};
 use crate::scene::LoadedScene;
 
 /// How G gets to apples: the paper's cooperative method, G alone, or an oracle baseline.
@@ -182,7 +182,7 @@ impl Plugin for SimPlugin {
                     .chain(),
             )
             .add_systems(FixedUpdate, advance_clock.in_set(SimSystems::Record))
-            .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin));
+            .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin, crate::audit::plugin));
     }
 }
 
@@ -243,13 +243,15 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
     let settings = world.resource::<SimSettings>();
     let status = world.resource::<EpisodeStatus>();
     let clock = SimClock { tick: status.end_tick };
+    let truth = &world.resource::<crate::audit::GroundTruth>().apples;
+    let picked: Vec<usize> = world.resource::<crate::world::Harvest>().picked.iter().filter(|(_, t)| *t <= status.end_tick).map(|(i, _)| *i).collect();
     RunReport {
         scene: scene.path.display().to_string(),
         seed: settings.seed,
         strategy: settings.strategy.name().to_owned(),
         apples_total: scene.geometry.apples.len(),
-        apples_in_reach: None,
-        apples_picked: None,
+        apples_in_reach: Some(truth.iter().filter(|a| a.in_reach).count()),
+        apples_picked: Some(picked.len()),
         apples_detected_red: None,
         apples_detected_blue: None,
         hpirc_attempts: None,
@@ -262,5 +264,15 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
         state_time_s: None,
         outcome: status.outcome.unwrap_or(Outcome::TimeLimit),
         ticks: status.end_tick,
+        apples: truth
+            .iter()
+            .map(|a| AppleOutcome {
+                label: a.label.clone(),
+                in_reach: a.in_reach,
+                in_grasp_start_view: a.in_grasp_start_view,
+                visible_from_grasp_start: a.visible_from_grasp_start,
+                picked: picked.contains(&a.index),
+            })
+            .collect(),
     }
 }

@@ -5,6 +5,7 @@
 //! core; `viewer::ViewerPlugin` (feature `viewer`) adds drawing and input on top of it.
 
 pub mod app;
+pub mod audit;
 pub mod metrics;
 pub mod motion;
 pub mod robot;

@@ -13,10 +13,10 @@ fn pomona(args: &[&str]) -> std::process::Output {
         .expect("pomona runs")
 }
 
-const REPORT_KEYS: [&str; 18] = [
+const REPORT_KEYS: [&str; 19] = [
     "scene", "seed", "strategy", "apples_total", "apples_in_reach", "apples_picked", "apples_detected_red",
     "apples_detected_blue", "hpirc_attempts", "hpirc_successes", "planning_time_ms", "path_length_m", "collisions",
-    "sim_time_s", "wall_time_s", "state_time_s", "outcome", "ticks",
+    "sim_time_s", "wall_time_s", "state_time_s", "outcome", "ticks", "apples",
 ];
 
 #[test]
@@ -34,7 +34,11 @@ fn run_headless_json_prints_the_report() {
     assert_eq!(report["ticks"], 120);
     assert!((report["sim_time_s"].as_f64().unwrap() - 2.0).abs() < 1e-9);
     assert_eq!(report["outcome"], "time_limit");
-    assert!(report["apples_picked"].is_null(), "not computed yet, so null");
+    assert_eq!(report["apples_picked"], 0, "nothing picks apples without the harvest state machine");
+    assert_eq!(report["apples_in_reach"], 4);
+    assert!(report["apples_detected_red"].is_null(), "not computed yet, so null");
+    let labels: Vec<&str> = report["apples"].as_array().unwrap().iter().map(|a| a["label"].as_str().unwrap()).collect();
+    assert_eq!(labels, ["A", "B", "C", "D"]);
 }
 
 #[test]
@@ -103,4 +107,38 @@ fn help_lists_every_command() {
     for cmd in ["view", "run", "edit", "replay", "bench", "sense"] {
         assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
     }
+}
+
+#[test]
+fn sense_writes_the_frame_files() {
+    let out_dir = std::env::temp_dir().join(format!("pomona-sense-{}", std::process::id()));
+    let out = pomona(&["sense", "scenes/lab.ron", "--arm", "search", "--noise", "off", "--repeat", "2", "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("Mrays/s"), "{stdout}");
+    for name in ["depth.png", "color.png", "camera.json", "colliders.json", "detections.json", "detections.png"] {
+        assert!(out_dir.join(name).is_file(), "{name} missing");
+    }
+    let camera: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("camera.json")).unwrap()).unwrap();
+    assert_eq!((camera["width"].as_u64(), camera["height"].as_u64()), (Some(640), Some(480)));
+    assert_eq!(camera["world_from_camera"].as_array().unwrap().len(), 4);
+    assert_eq!(camera["joints"].as_array().unwrap().len(), 6);
+    let colliders: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("colliders.json")).unwrap()).unwrap();
+    let kinds: std::collections::HashSet<&str> = colliders.as_array().unwrap().iter().map(|c| c["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["sphere", "capsule", "cuboid"].into_iter().collect());
+    let detections: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("detections.json")).unwrap()).unwrap();
+    assert!(detections.as_array().unwrap().len() >= 2, "S sees apples in the lab: {detections}");
+    // depth.png is 16-bit millimetres of the same size.
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out_dir.join("depth.png")).unwrap()));
+    let reader = decoder.read_info().unwrap();
+    let info = reader.info();
+    assert_eq!((info.width, info.height, info.bit_depth), (640, 480, png::BitDepth::Sixteen));
+}
+
+#[test]
+fn sense_rejects_bad_joints() {
+    let out = pomona(&["sense", "scenes/lab.ron", "--arm", "grasp", "--joints", "0,0,9,0,0,0", "--out", "/tmp/pomona-never"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--joints: joint elbow_joint target 9.0000 is outside its limits"), "{err}");
 }

@@ -56,6 +56,22 @@ pub struct RunReport {
     pub state_time_s: Option<BTreeMap<String, f64>>,
     pub outcome: Outcome,
     pub ticks: u64,
+    /// Per apple, in scene order: ground truth and what became of it.
+    pub apples: Vec<AppleOutcome>,
+}
+
+/// One apple's ground truth and fate in an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AppleOutcome {
+    pub label: Option<String>,
+    /// G could reach a pre-grasp pose in front of it.
+    pub in_reach: bool,
+    /// Its centre is in the field of view of G's start camera.
+    pub in_grasp_start_view: bool,
+    /// Share of it G's start camera sees.
+    pub visible_from_grasp_start: f64,
+    /// It came to rest in the bin.
+    pub picked: bool,
 }
 
 fn or_dash<T: fmt::Display>(v: &Option<T>) -> String {

@@ -19,7 +19,8 @@ use crate::world::{WorldPart, groups};
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<ArmContacts>()
         .add_systems(Startup, spawn_arms)
-        .add_systems(FixedUpdate, (step_arm_motion, place_arm_links).chain().in_set(SimSystems::Act))
+        .add_plugins(super::gripper::plugin)
+        .add_systems(FixedUpdate, (step_arm_motion, place_arm_links, super::gripper::operate_grippers, super::gripper::carry_held_apples).chain().in_set(SimSystems::Act))
         .add_systems(FixedUpdate, record_arm_contacts.in_set(SimSystems::Audit));
 }
 
@@ -152,7 +153,12 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
                 ));
             }
         }
+        let role = arm.role;
         commands.entity(arm_entity).insert(arm);
+        // Only G carries a gripper (the paper's S "is identical to G, except it is not equipped with a gripper").
+        if role == ArmRole::Grasp {
+            commands.entity(arm_entity).insert(super::gripper::Gripper::default());
+        }
     }
 }
 
@@ -188,6 +194,15 @@ impl Arm {
         self.motion.move_cartesian(&self.tcp, &self.limits, &q, target)
     }
 
+    /// Starts a joint-space move to the configuration (nearest the current one) that puts the TCP
+    /// at a world pose: for long moves, where a straight TCP line is neither needed nor always
+    /// possible.
+    pub fn move_joints_to_tcp(&mut self, world_target: DAffine3) -> Result<(), MoveError> {
+        let target = self.world_from_base.inverse() * world_target;
+        let goal = self.tcp.solve_nearest(&target, &self.q).map_err(|source| MoveError::Ik { progress: 100.0, source })?;
+        self.move_joints(&goal)
+    }
+
     /// Puts the arm at `q` at once (no motion), e.g. to look from a given configuration.
     pub fn set_joints(&mut self, q: &[f64]) -> Result<(), MoveError> {
         let chain = &self.tcp.chain;
@@ -202,6 +217,12 @@ impl Arm {
         self.q = q.to_vec();
         self.update_poses();
         Ok(())
+    }
+
+    /// The body of the TCP link (what a grasped apple hangs on).
+    pub fn tcp_link_entity(&self) -> Entity {
+        let link = self.model.link(&self.tcp.chain.tip).expect("the TCP chain ends at a link of the model");
+        self.links[link]
     }
 
     pub fn status(&self) -> &MoveStatus {

@@ -7,13 +7,76 @@
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
-use crate::app::CurrentScene;
+use crate::app::{CurrentScene, SimClock, SimSystems};
 use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
 
 pub(crate) fn plugin(app: &mut App) {
-    app.add_systems(Startup, spawn_world);
+    app.init_resource::<Harvest>()
+        .add_systems(Startup, spawn_world)
+        .add_systems(FixedUpdate, settle_falling_apples.in_set(SimSystems::Audit));
+}
+
+/// An apple held by a gripper (its stem is cut): a kinematic body kept at `offset` in the TCP frame.
+#[derive(Component, Debug)]
+pub struct Held {
+    pub since_tick: u64,
+    pub offset: glam::DVec3,
+}
+
+/// An apple let go, falling or rolling, not yet at rest in the bin.
+#[derive(Component, Debug)]
+pub struct Falling {
+    pub since_tick: u64,
+    /// Consecutive ticks at rest inside the bin so far.
+    pub still_ticks: u32,
+}
+
+/// An apple at rest in the bin: picked.
+#[derive(Component, Debug)]
+pub struct InBin {
+    pub tick: u64,
+}
+
+/// Apples at rest in the bin, in the order they arrived: (scene index, tick).
+#[derive(Resource, Debug, Default)]
+pub struct Harvest {
+    pub picked: Vec<(usize, u64)>,
+}
+
+/// An apple is at rest once it has moved slower than this for [`REST_TICKS`] ticks, m/s.
+const REST_SPEED: f32 = 0.02;
+const REST_TICKS: u32 = 30;
+
+/// A dropped apple counts as picked only once it rests inside the bin.
+fn settle_falling_apples(
+    mut commands: Commands,
+    scene: Res<CurrentScene>,
+    clock: Res<SimClock>,
+    mut harvest: ResMut<Harvest>,
+    mut falling: Query<(Entity, &Apple, &Transform, &Velocity, &mut Falling)>,
+) {
+    let bin = &scene.0.spec.bin;
+    let (center, half) = (bin.position.as_vec3(), bin.half_extents.as_vec3());
+    let mut settled: Vec<(usize, Entity)> = Vec::new();
+    for (entity, apple, transform, velocity, mut state) in &mut falling {
+        let d = transform.translation - center;
+        let inside = d.x.abs() < half.x && d.y.abs() < half.y && d.z > 0.0 && d.z < 2.0 * half.z;
+        if inside && velocity.linear.length() < REST_SPEED {
+            state.still_ticks += 1;
+            if state.still_ticks >= REST_TICKS {
+                settled.push((apple.index, entity));
+            }
+        } else {
+            state.still_ticks = 0;
+        }
+    }
+    settled.sort();
+    for (index, entity) in settled {
+        commands.entity(entity).remove::<Falling>().insert((InBin { tick: clock.tick }, groups_of(Material::Apple)));
+        harvest.picked.push((index, clock.tick));
+    }
 }
 
 /// A piece of the scene: what it is, its shape in its own frame, and its material.
@@ -103,6 +166,7 @@ fn spawn_world(mut commands: Commands, scene: Res<CurrentScene>) {
                     RigidBody::Dynamic,
                     ColliderMassProperties::Density(APPLE_DENSITY),
                     Damping { linear_damping: 0.5, angular_damping: 2.0 },
+                    Velocity::default(),
                     ImpulseJoint::new(tree, joint),
                     common,
                 ));
