@@ -4,35 +4,21 @@
 
 mod common;
 
+use common::{arm_mut, finish_move};
+
 use bevy::prelude::*;
 use glam::{DAffine3, DQuat, DVec3};
 use pomona::app::{RunOptions, headless_app, step_ticks};
 use pomona::motion::MoveStatus;
 use pomona::robot::kinematics::pose_error;
-use pomona::robot::{Arm, ArmContacts};
+use pomona::robot::ArmContacts;
 use pomona::scene::ArmRole;
 use pomona::scene::layout::PartKind;
 
-fn arm(app: &mut App, role: ArmRole) -> Mut<'_, Arm> {
-    let world = app.world_mut();
-    let entity = world.query::<(Entity, &Arm)>().iter(world).find(|(_, a)| a.role == role).map(|(e, _)| e).unwrap();
-    world.get_mut::<Arm>(entity).unwrap()
-}
 
-/// Steps until the arm's move ends (at most 60 s) and returns how it ended.
-fn finish_move(app: &mut App, role: ArmRole) -> MoveStatus {
-    for _ in 0..3600 {
-        step_ticks(app, 1);
-        let status = arm(app, role).status().clone();
-        if status != MoveStatus::Moving {
-            return status;
-        }
-    }
-    panic!("{role:?} still moving after 60 s");
-}
 
 fn assert_at(app: &mut App, role: ArmRole, target: &DAffine3) {
-    let (dp, dr) = pose_error(&arm(app, role).world_from_tcp, target);
+    let (dp, dr) = pose_error(&arm_mut(app, role).world_from_tcp, target);
     assert!(dp < 1e-3 && dr < 1e-3, "{role:?} TCP is {dp:.2e} m and {dr:.2e} rad from its target");
 }
 
@@ -41,16 +27,16 @@ fn both_arms_follow_scripted_joint_and_cartesian_targets() {
     let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
     step_ticks(&mut app, 1);
     for role in [ArmRole::Grasp, ArmRole::Search] {
-        let start_q = arm(&mut app, role).q.clone();
+        let start_q = arm_mut(&mut app, role).q.clone();
         assert_eq!(start_q.len(), 6);
         // A joint move, then three straight-line moves: forward, up and turned, back.
         let mut goal_q = start_q.clone();
         goal_q[0] += 0.3;
         goal_q[3] -= 0.2;
-        arm(&mut app, role).move_joints(&goal_q).unwrap();
+        arm_mut(&mut app, role).move_joints(&goal_q).unwrap();
         assert_eq!(finish_move(&mut app, role), MoveStatus::Done);
-        assert_eq!(arm(&mut app, role).q, goal_q);
-        let home = arm(&mut app, role).world_from_tcp;
+        assert_eq!(arm_mut(&mut app, role).q, goal_q);
+        let home = arm_mut(&mut app, role).world_from_tcp;
         let forward = home.matrix3.z_axis * 0.08;
         let targets = [
             DAffine3 { translation: home.translation + forward, ..home },
@@ -61,7 +47,7 @@ fn both_arms_follow_scripted_joint_and_cartesian_targets() {
             home,
         ];
         for target in targets {
-            arm(&mut app, role).move_tcp_to(target).unwrap();
+            arm_mut(&mut app, role).move_tcp_to(target).unwrap();
             assert_eq!(finish_move(&mut app, role), MoveStatus::Done, "{role:?} towards {target:?}");
             assert_at(&mut app, role, &target);
         }
@@ -73,9 +59,9 @@ fn an_unreachable_target_fails_with_a_reason() {
     let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
     step_ticks(&mut app, 1);
     let far = DAffine3::from_translation(DVec3::new(3.0, 3.0, 1.0));
-    let err = arm(&mut app, ArmRole::Grasp).move_tcp_to(far).unwrap_err();
+    let err = arm_mut(&mut app, ArmRole::Grasp).move_tcp_to(far).unwrap_err();
     assert!(err.to_string().contains("IK failed"), "{err}");
-    assert!(matches!(arm(&mut app, ArmRole::Grasp).status(), MoveStatus::Failed(_)));
+    assert!(matches!(arm_mut(&mut app, ArmRole::Grasp).status(), MoveStatus::Failed(_)));
 }
 
 #[test]
@@ -86,8 +72,8 @@ fn link_bodies_touching_an_apple_are_recorded_as_ground_truth() {
     step_ticks(&mut app, 1);
     assert!(app.world().resource::<ArmContacts>().0.is_empty(), "contacts before anything moved");
     // Drive G's TCP (between the fingers) to apple A's centre, keeping its orientation.
-    let home = arm(&mut app, ArmRole::Grasp).world_from_tcp;
-    arm(&mut app, ArmRole::Grasp).move_tcp_to(DAffine3 { translation: apple_a, ..home }).unwrap();
+    let home = arm_mut(&mut app, ArmRole::Grasp).world_from_tcp;
+    arm_mut(&mut app, ArmRole::Grasp).move_tcp_to(DAffine3 { translation: apple_a, ..home }).unwrap();
     finish_move(&mut app, ArmRole::Grasp);
     let contacts = &app.world().resource::<ArmContacts>().0;
     assert!(

@@ -3,23 +3,19 @@
 
 mod common;
 
+use common::arm_mut;
+
 use bevy::prelude::*;
 use glam::DAffine3;
 use pomona::app::{RunOptions, headless_app, step_ticks};
 use pomona::metrics::ground_truth::{DetectionScore, TrueApple, score_detections, visible_fractions};
 use pomona::motion::scan;
-use pomona::robot::Arm;
 use pomona::scene::ArmRole;
 use pomona::scene::layout::PartKind;
 use pomona::sensing::camera::{DepthRange, Intrinsics};
 use pomona::sensing::{Surface, capture, surfaces};
 use pomona::world::Apple;
 
-fn arm_mut(app: &mut App, role: ArmRole) -> Mut<'_, Arm> {
-    let world = app.world_mut();
-    let e = world.query::<(Entity, &Arm)>().iter(world).find(|(_, a)| a.role == role).map(|(e, _)| e).unwrap();
-    world.get_mut::<Arm>(e).unwrap()
-}
 
 /// The joint configurations of an arm's scan that IK reaches.
 fn scan_configurations(app: &mut App, role: ArmRole) -> Vec<Vec<f64>> {

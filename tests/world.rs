@@ -3,22 +3,19 @@
 
 mod common;
 
+use common::{arm_mut, finish_move};
+
 use bevy::prelude::*;
 use glam::{DAffine3, DVec3};
 use pomona::app::{CurrentScene, RunOptions, headless_app, step_ticks};
 use pomona::metrics::ground_truth::{TrueApple, visible_fractions};
 use pomona::motion::{MoveStatus, scan};
-use pomona::robot::{Arm, GripperCommand};
+use pomona::robot::GripperCommand;
 use pomona::scene::ArmRole;
 use pomona::scene::layout::PartKind;
 use pomona::sensing::{Surface, preview, surfaces};
 use pomona::world::{Apple, Harvest, part_poses};
 
-fn arm_mut(app: &mut App, role: ArmRole) -> Mut<'_, Arm> {
-    let world = app.world_mut();
-    let e = world.query::<(Entity, &Arm)>().iter(world).find(|(_, a)| a.role == role).map(|(e, _)| e).unwrap();
-    world.get_mut::<Arm>(e).unwrap()
-}
 
 /// For each apple, the most of it an arm's camera sees over that arm's whole scan.
 fn best_visibility_over_scan(app: &mut App, role: ArmRole) -> Vec<f64> {
@@ -120,17 +117,6 @@ fn untouched_apples_hang_still_for_ten_minutes() {
     assert!(worst < 0.001, "an apple moved {worst} m");
 }
 
-/// Steps until the arm's move ends.
-fn finish_move(app: &mut App, role: ArmRole) -> MoveStatus {
-    for _ in 0..3600 {
-        step_ticks(app, 1);
-        let status = arm_mut(app, role).status().clone();
-        if status != MoveStatus::Moving {
-            return status;
-        }
-    }
-    panic!("still moving after 60 s");
-}
 
 #[test]
 fn a_scripted_pick_carries_apple_a_into_the_bin() {

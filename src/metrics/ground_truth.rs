@@ -29,19 +29,7 @@ pub fn visible_fractions(frame: &Frame, world_from_camera: &DAffine3, apples: &[
                 return 0.0;
             }
             // Bounding box of the silhouette cone's image.
-            let axis = c / distance;
-            let sin_a = apple.radius / distance;
-            let (u_axis, v_axis) = (axis.any_orthonormal_vector(), axis.cross(axis.any_orthonormal_vector()));
-            let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-            for i in 0..32 {
-                let t = i as f64 / 32.0 * std::f64::consts::TAU;
-                let d = axis * (1.0 - sin_a * sin_a).sqrt() + (u_axis * t.cos() + v_axis * t.sin()) * sin_a;
-                if d.z <= 1e-6 {
-                    return 0.0;
-                }
-                let (u, v) = (k.fx * d.x / d.z + k.cx, k.fy * d.y / d.z + k.cy);
-                (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
-            }
+            let Some((u0, v0, u1, v1)) = k.cone_bounds(c / distance, (apple.radius / distance).asin()) else { return 0.0 };
             let (w, h) = (k.width as i64, k.height as i64);
             if u1 < -0.5 || v1 < -0.5 || u0 > w as f64 - 0.5 || v0 > h as f64 - 0.5 {
                 return 0.0;

@@ -2,7 +2,7 @@
 //! against the scene's primitives, Lambert-shaded colour, optical-axis depth, and a seeded noise
 //! model. Pure: no Bevy. Colour and depth come from the same rays (RealSense's "aligned depth").
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, DVec3, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -43,6 +43,25 @@ impl Intrinsics {
     /// The pixel a camera-frame point projects to (it may lie outside the image), if in front.
     pub fn project(&self, p: Vec3) -> Option<(f64, f64)> {
         (p.z > 1e-6).then(|| (self.fx * p.x as f64 / p.z as f64 + self.cx, self.fy * p.y as f64 / p.z as f64 + self.cy))
+    }
+
+    /// The image of a cone of rays (camera frame: unit `axis`, half-angle `alpha`, as a sphere's
+    /// outline is), sampled at `n` points; `None` if part of it lies behind the camera.
+    pub fn cone_outline(&self, axis: DVec3, alpha: f64, n: usize) -> Option<Vec<(f64, f64)>> {
+        let (u_axis, v_axis) = (axis.any_orthonormal_vector(), axis.cross(axis.any_orthonormal_vector()));
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64 * std::f64::consts::TAU;
+                let ray = axis * alpha.cos() + (u_axis * t.cos() + v_axis * t.sin()) * alpha.sin();
+                self.project(ray.as_vec3())
+            })
+            .collect()
+    }
+
+    /// The pixel bounds (u0, v0, u1, v1) of a cone's image, see [`cone_outline`](Self::cone_outline).
+    pub fn cone_bounds(&self, axis: DVec3, alpha: f64) -> Option<(f64, f64, f64, f64)> {
+        let points = self.cone_outline(axis, alpha, 32)?;
+        Some(points.iter().fold((f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY), |b, &(u, v)| (b.0.min(u), b.1.min(v), b.2.max(u), b.3.max(v))))
     }
 
     pub fn contains(&self, u: f64, v: f64) -> bool {

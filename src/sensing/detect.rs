@@ -234,14 +234,7 @@ fn detect_blob(frame: &Frame, labels: &[u32], label: u32, blob: &[usize], w: usi
 fn shows_background(frame: &Frame, labels: &[u32], label: u32, center: DVec3, alpha: f64, front: f64) -> f64 {
     let k = &frame.intrinsics;
     let (w, h) = (k.width as i64, k.height as i64);
-    let (u_axis, v_axis) = (center.any_orthonormal_vector(), center.cross(center.any_orthonormal_vector()));
-    let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for i in 0..16 {
-        let t = i as f64 / 16.0 * std::f64::consts::TAU;
-        let ray = center * alpha.cos() + (u_axis * t.cos() + v_axis * t.sin()) * alpha.sin();
-        let Some((u, v)) = k.project(ray.as_vec3()) else { return 1.0 };
-        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
-    }
+    let Some((u0, v0, u1, v1)) = k.cone_bounds(center, alpha) else { return 1.0 };
     let cos_alpha = alpha.cos();
     let (mut inside, mut behind) = (0usize, 0usize);
     for v in (v0.floor() as i64).max(0)..=(v1.ceil() as i64).min(h - 1) {

@@ -68,14 +68,8 @@ pub fn outline_detections(frame: &Frame, world_from_camera: &DAffine3, detection
         if distance <= d.radius {
             continue;
         }
-        let axis = c / distance;
-        let sin_a = d.radius / distance;
-        let (u_axis, v_axis) = (axis.any_orthonormal_vector(), axis.cross(axis.any_orthonormal_vector()));
-        let steps = 720;
-        for i in 0..steps {
-            let t = i as f64 / steps as f64 * std::f64::consts::TAU;
-            let ray = axis * (1.0 - sin_a * sin_a).sqrt() + (u_axis * t.cos() + v_axis * t.sin()) * sin_a;
-            let Some((u, v)) = k.project(ray.as_vec3()) else { continue };
+        let Some(outline) = k.cone_outline(c / distance, (d.radius / distance).asin(), 720) else { continue };
+        for (u, v) in outline {
             for (du, dv) in [(0, 0), (1, 0), (0, 1)] {
                 let (u, v) = (u.round() as i64 + du, v.round() as i64 + dv);
                 if (0..w).contains(&u) && (0..h).contains(&v) {
