@@ -11,7 +11,10 @@ use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
 use serde::{Deserialize, Serialize};
 
+use crate::graph::{AppleNode, NodeKind};
 use crate::metrics::{AppleOutcome, Outcome, RunReport};
+use crate::scene::ArmRole;
+use crate::scene::layout::PartKind;
 use crate::scene::LoadedScene;
 
 /// How G gets to apples: the paper's cooperative method, G alone, or an oracle baseline.
@@ -182,7 +185,7 @@ impl Plugin for SimPlugin {
                     .chain(),
             )
             .add_systems(FixedUpdate, advance_clock.in_set(SimSystems::Record))
-            .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin, crate::audit::plugin));
+            .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin, crate::audit::plugin, crate::fsm::plugin));
     }
 }
 
@@ -244,6 +247,7 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
     let status = world.resource::<EpisodeStatus>();
     let clock = SimClock { tick: status.end_tick };
     let truth = &world.resource::<crate::audit::GroundTruth>().apples;
+    let harvester = world.resource::<crate::fsm::Harvester>();
     let picked: Vec<usize> = world.resource::<crate::world::Harvest>().picked.iter().filter(|(_, t)| *t <= status.end_tick).map(|(i, _)| *i).collect();
     RunReport {
         scene: scene.path.display().to_string(),
@@ -252,16 +256,22 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
         apples_total: scene.geometry.apples.len(),
         apples_in_reach: Some(truth.iter().filter(|a| a.in_reach).count()),
         apples_picked: Some(picked.len()),
-        apples_detected_red: None,
-        apples_detected_blue: None,
+        apples_detected_red: Some(harvester.graph.nodes().filter(|(_, n)| n.seen_by_grasp && !matches!(n.kind, NodeKind::Position { joints: Some(_) })).count()),
+        apples_detected_blue: Some(harvester.graph.apples(AppleNode::Blue).len()),
         hpirc_attempts: None,
         hpirc_successes: None,
         planning_time_ms: None,
-        path_length_m: None,
-        collisions: None,
+        path_length_m: Some(harvester.path_length_m),
+        collisions: Some(
+            world.resource::<crate::robot::ArmContacts>().0.iter().filter(|c| c.started && c.tick <= status.end_tick && c.role == ArmRole::Grasp && matches!(c.part, PartKind::Branch(_))).count() as u32,
+        ),
         sim_time_s: clock.seconds(settings),
         wall_time_s,
-        state_time_s: None,
+        state_time_s: Some(harvester.state_ticks.iter().map(|(k, t)| ((*k).to_owned(), *t as f64 * settings.timestep_s)).collect()),
+        cycle_time_s: harvester
+            .scan_done_tick
+            .filter(|_| !picked.is_empty())
+            .map(|t| (status.end_tick.saturating_sub(t)) as f64 * settings.timestep_s / picked.len() as f64),
         outcome: status.outcome.unwrap_or(Outcome::TimeLimit),
         ticks: status.end_tick,
         apples: truth

@@ -6,6 +6,8 @@
 
 pub mod app;
 pub mod audit;
+pub mod fsm;
+pub mod graph;
 pub mod metrics;
 pub mod motion;
 pub mod robot;

@@ -128,19 +128,8 @@ pub fn score_detections(detections: &[(DVec3, f64)], apples: &[TrueApple], visib
     score
 }
 
-/// Whether G can put its TCP at a pre-grasp pose in front of an apple: `standoff` metres short of
-/// the apple's surface on the horizontal line from G's base, the gripper pointing at the apple,
-/// with the gripper rolled by any multiple of 90°.
+/// Whether G can put its TCP at a pre-grasp pose in front of an apple (see
+/// [`crate::motion::grasp::pregrasp_pose`]), with the gripper rolled by any multiple of 90°.
 pub fn pregrasp_reachable(tcp: &crate::robot::kinematics::ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64) -> bool {
-    let base = world_from_base.translation;
-    let Some(approach) = (center - base).with_z(0.0).try_normalize() else { return false };
-    let position = center - approach * (radius + standoff);
-    let base_from_world = world_from_base.inverse();
-    let seed = vec![0.0; tcp.chain.dof()];
-    (0..4).any(|k| {
-        let frame = crate::motion::scan::look_pose(position, approach);
-        let roll = glam::DMat3::from_rotation_z(k as f64 * std::f64::consts::FRAC_PI_2);
-        let target = DAffine3::from_mat3_translation(frame.matrix3 * roll, position);
-        tcp.solve_nearest(&(base_from_world * target), &seed).is_ok()
-    })
+    crate::motion::grasp::reachable_pregrasp(tcp, world_from_base, center, radius, standoff, &vec![0.0; tcp.chain.dof()]).is_some()
 }

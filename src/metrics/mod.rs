@@ -14,6 +14,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
+    /// No apple is left in the graph: every one found was picked or given up.
+    Harvested,
+    /// G picked all it could reach in C; blue apples remain for HPIRC (EXTEND).
+    BlueApplesLeft,
     /// The scene's `max_sim_time_s` (or `--max-sim-time`) ran out.
     TimeLimit,
 }
@@ -21,6 +25,8 @@ pub enum Outcome {
 impl Outcome {
     pub fn name(self) -> &'static str {
         match self {
+            Outcome::Harvested => "harvested",
+            Outcome::BlueApplesLeft => "blue_apples_left",
             Outcome::TimeLimit => "time_limit",
         }
     }
@@ -54,6 +60,8 @@ pub struct RunReport {
     pub wall_time_s: f64,
     /// Simulated seconds spent in each harvest state.
     pub state_time_s: Option<BTreeMap<String, f64>>,
+    /// Simulated seconds per picked apple, from the end of SIMPLESCAN to the end of the episode.
+    pub cycle_time_s: Option<f64>,
     pub outcome: Outcome,
     pub ticks: u64,
     /// Per apple, in scene order: ground truth and what became of it.

@@ -2,6 +2,7 @@
 //! Cartesian moves of the TCP interpolated through IK, executed step by step. Pure: no Bevy; the
 //! robot plugin calls [`Motion::step`] once per fixed tick.
 
+pub mod grasp;
 pub mod scan;
 
 use glam::{DAffine3, DQuat};

@@ -1,0 +1,26 @@
+//! INITIALIZE: G's start position becomes the first green node; both arms' scans are planned.
+
+use bevy::prelude::*;
+
+use super::simple_scan::ScanPlan;
+use super::{HarvestState, Harvester, arm, go, on_enter_record};
+use crate::app::SimSystems;
+use crate::scene::ArmRole;
+
+pub(super) fn plugin(app: &mut App) {
+    on_enter_record(app, HarvestState::Initialize);
+    app.add_systems(FixedUpdate, initialize.in_set(SimSystems::Decide).run_if(in_state(HarvestState::Initialize)));
+}
+
+fn initialize(world: &mut World) {
+    let (tcp, q) = {
+        let g = arm(world, ArmRole::Grasp);
+        (g.world_from_tcp.translation, g.q.clone())
+    };
+    let mut harvester = world.resource_mut::<Harvester>();
+    let start = harvester.graph.add_grasp_position(tcp, q, None);
+    harvester.grasp_node = Some(start);
+    let plan = ScanPlan::for_scene(world);
+    world.insert_resource(plan);
+    go(world, HarvestState::SimpleScan);
+}

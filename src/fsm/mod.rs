@@ -1,0 +1,157 @@
+//! The paper's finite state machine (Fig. 6) as a Bevy `State`, one file of systems per state:
+//! INITIALIZE → SIMPLESCAN → CONTINUE ⇄ PLAN → TOAPPLE → REACHGRAB → DROP → CONTINUE, and
+//! PLAN → EXTEND when C holds no red apple.
+//!
+//! The state systems run in `SimSystems::Decide`. State transitions are applied at the end of
+//! every fixed tick (not once per rendered frame), so a run steps the same way headless and in the
+//! viewer.
+
+mod continue_state;
+mod drop;
+mod extend;
+mod initialize;
+mod plan;
+mod reach_grab;
+mod simple_scan;
+mod to_apple;
+
+use std::collections::BTreeMap;
+
+use bevy::prelude::*;
+use bevy::state::state::StateTransition;
+use glam::DVec3;
+use petgraph::graph::NodeIndex;
+
+use crate::app::{SimClock, SimSystems};
+use crate::graph::{HarvestGraph, Path};
+use crate::robot::Arm;
+use crate::scene::ArmRole;
+
+pub fn plugin(app: &mut App) {
+    app.init_state::<HarvestState>()
+        .init_resource::<Harvester>()
+        .add_plugins((
+            initialize::plugin,
+            simple_scan::plugin,
+            continue_state::plugin,
+            plan::plugin,
+            to_apple::plugin,
+            reach_grab::plugin,
+            drop::plugin,
+            extend::plugin,
+        ))
+        .add_systems(FixedUpdate, (account_tick, apply_state_transition).chain().in_set(SimSystems::Record));
+}
+
+/// The eight states of the paper's Fig. 6.
+#[derive(States, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum HarvestState {
+    #[default]
+    Initialize,
+    SimpleScan,
+    Continue,
+    Plan,
+    ToApple,
+    ReachGrab,
+    Drop,
+    Extend,
+}
+
+impl HarvestState {
+    pub const ALL: [HarvestState; 8] = [
+        HarvestState::Initialize,
+        HarvestState::SimpleScan,
+        HarvestState::Continue,
+        HarvestState::Plan,
+        HarvestState::ToApple,
+        HarvestState::ReachGrab,
+        HarvestState::Drop,
+        HarvestState::Extend,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            HarvestState::Initialize => "INITIALIZE",
+            HarvestState::SimpleScan => "SIMPLESCAN",
+            HarvestState::Continue => "CONTINUE",
+            HarvestState::Plan => "PLAN",
+            HarvestState::ToApple => "TOAPPLE",
+            HarvestState::ReachGrab => "REACHGRAB",
+            HarvestState::Drop => "DROP",
+            HarvestState::Extend => "EXTEND",
+        }
+    }
+}
+
+/// What the state machine knows and is doing: the graph, G's node, the plan, and the accounts.
+#[derive(Resource, Debug, Default)]
+pub struct Harvester {
+    pub graph: HarvestGraph,
+    /// The node G's end effector is at.
+    pub grasp_node: Option<NodeIndex>,
+    pub path: Option<Path>,
+    /// The apple node being picked.
+    pub target: Option<NodeIndex>,
+    /// Simulated ticks spent in each state.
+    pub state_ticks: BTreeMap<&'static str, u64>,
+    /// Every state entered, in order (for tests and reports).
+    pub history: Vec<HarvestState>,
+    /// Distance G's TCP travelled, metres.
+    pub path_length_m: f64,
+    last_tcp: Option<DVec3>,
+    /// Tick at which SIMPLESCAN ended (the start of picking, for cycle times).
+    pub scan_done_tick: Option<u64>,
+}
+
+/// How far short of an apple's surface G stops before the straight final approach, metres.
+pub const PREGRASP_STANDOFF_M: f64 = 0.08;
+
+/// The arm with `role`.
+fn arm(world: &mut World, role: ArmRole) -> Mut<'_, Arm> {
+    let mut q = world.query::<(Entity, &Arm)>();
+    let entity = q.iter(world).find(|(_, a)| a.role == role).map(|(e, _)| e).expect("both arms are spawned");
+    world.get_mut::<Arm>(entity).expect("an arm")
+}
+
+fn go(world: &mut World, next: HarvestState) {
+    world.resource_mut::<NextState<HarvestState>>().set(next);
+}
+
+fn account_tick(state: Res<State<HarvestState>>, mut harvester: ResMut<Harvester>, arms: Query<&Arm>) {
+    *harvester.state_ticks.entry(state.get().name()).or_default() += 1;
+    if let Some(g) = arms.iter().find(|a| a.role == ArmRole::Grasp) {
+        let tcp = g.world_from_tcp.translation;
+        if let Some(last) = harvester.last_tcp {
+            harvester.path_length_m += last.distance(tcp);
+        }
+        harvester.last_tcp = Some(tcp);
+    }
+}
+
+/// Applies a requested state change now, at the end of this tick.
+fn apply_state_transition(world: &mut World) {
+    let _ = world.try_run_schedule(StateTransition);
+}
+
+fn record_entry(state: HarvestState) -> impl Fn(ResMut<Harvester>) {
+    move |mut h: ResMut<Harvester>| h.history.push(state)
+}
+
+/// Registers the entry record of a state.
+fn on_enter_record(app: &mut App, state: HarvestState) {
+    app.add_systems(OnEnter(state), record_entry(state));
+}
+
+fn tick(world: &World) -> u64 {
+    world.resource::<SimClock>().tick
+}
+
+/// Ends the episode, once every dropped apple has come to rest (an apple counts as picked only
+/// in the bin, so the run waits for those still falling).
+fn conclude(world: &mut World, outcome: crate::metrics::Outcome) {
+    let falling = world.query_filtered::<(), With<crate::world::Falling>>().iter(world).count();
+    if falling == 0 {
+        let now = tick(world);
+        world.resource_mut::<crate::app::EpisodeStatus>().finish(outcome, now);
+    }
+}

@@ -1,0 +1,27 @@
+//! Grasp geometry: the pre-grasp pose in front of an apple, from which G moves straight in.
+//! Pure: no Bevy. Used by planning (on detected apples) and by the ground truth (on real ones).
+
+use glam::{DAffine3, DMat3, DVec3};
+
+use super::scan::look_pose;
+use crate::robot::kinematics::ArmKinematics;
+
+/// The TCP pose `standoff` metres short of an apple's surface on the horizontal line from the
+/// arm's base, gripper pointing at the apple, rolled by `roll_quarters` × 90° about its axis.
+pub fn pregrasp_pose(world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64, roll_quarters: u32) -> Option<DAffine3> {
+    let approach = (center - world_from_base.translation).with_z(0.0).try_normalize()?;
+    let position = center - approach * (radius + standoff);
+    let frame = look_pose(position, approach);
+    let roll = DMat3::from_rotation_z(roll_quarters as f64 * std::f64::consts::FRAC_PI_2);
+    Some(DAffine3::from_mat3_translation(frame.matrix3 * roll, position))
+}
+
+/// The first roll (0, 90°, 180°, 270°) at which IK reaches the pre-grasp pose, with the joints
+/// (nearest `near`); `None` if no roll does.
+pub fn reachable_pregrasp(tcp: &ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64, near: &[f64]) -> Option<(DAffine3, Vec<f64>)> {
+    let base_from_world = world_from_base.inverse();
+    (0..4).find_map(|k| {
+        let pose = pregrasp_pose(world_from_base, center, radius, standoff, k)?;
+        tcp.solve_nearest(&(base_from_world * pose), near).ok().map(|q| (pose, q))
+    })
+}
