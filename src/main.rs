@@ -172,10 +172,15 @@ fn load(path: &Path) -> Result<Arc<LoadedScene>, Failure> {
 }
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
+    if let Command::View { episode, .. } | Command::Run { episode, .. } = &command
+        && episode.strategy == Strategy::Oracle
+    {
+        return Err(not_yet("--strategy oracle"));
+    }
     match command {
         Command::View { scene, screenshot, frames, size, episode } => {
             let scene = load(&scene)?;
-            let view = ViewRequest { screenshot, frames, size };
+            let view = ViewRequest { screenshot, frames, size, report_at_end: None };
             open_viewer(scene, episode.options(), view)
         }
         Command::Run { scene, headless, json, record, episode } => {
@@ -184,7 +189,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             }
             let scene = load(&scene)?;
             if !headless {
-                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800) };
+                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), report_at_end: Some(json) };
                 return open_viewer(scene, episode.options(), view);
             }
             run_headless(scene, episode.options(), json)
@@ -286,6 +291,8 @@ struct ViewRequest {
     screenshot: Option<PathBuf>,
     frames: u32,
     size: (u32, u32),
+    /// `pomona run` in a window: report at the end (JSON or summary) and close.
+    report_at_end: Option<bool>,
 }
 
 #[cfg(feature = "viewer")]
@@ -296,9 +303,9 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
             return Err(Failure { message: format!("cannot take a screenshot: {problem}"), status: 1 });
         }
         eprintln!("no window: {problem}; running the episode headless instead");
-        return run_headless(scene, options, false);
+        return run_headless(scene, options, view.report_at_end.unwrap_or(false));
     }
-    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size });
+    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, report_at_end: view.report_at_end });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
@@ -308,5 +315,5 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
         return Err(Failure { message: "this build has no viewer (built without the `viewer` feature)".into(), status: 2 });
     }
     eprintln!("no window: this build has no viewer (built without the `viewer` feature); running the episode headless instead");
-    run_headless(scene, options, false)
+    run_headless(scene, options, view.report_at_end.unwrap_or(false))
 }

@@ -34,9 +34,10 @@ fn run_headless_json_prints_the_report() {
     assert_eq!(report["ticks"], 120);
     assert!((report["sim_time_s"].as_f64().unwrap() - 2.0).abs() < 1e-9);
     assert_eq!(report["outcome"], "time_limit");
-    assert_eq!(report["apples_picked"], 0, "nothing picks apples without the harvest state machine");
+    assert_eq!(report["apples_picked"], 0, "two seconds are not enough to pick an apple");
     assert_eq!(report["apples_in_reach"], 4);
-    assert!(report["apples_detected_red"].is_null(), "not computed yet, so null");
+    assert!(report["hpirc_attempts"].is_null(), "HPIRC is not built yet, so null");
+    assert_eq!(report["state_time_s"]["SIMPLESCAN"].as_f64().map(|t| t > 1.0), Some(true));
     let labels: Vec<&str> = report["apples"].as_array().unwrap().iter().map(|a| a["label"].as_str().unwrap()).collect();
     assert_eq!(labels, ["A", "B", "C", "D"]);
 }
@@ -84,7 +85,7 @@ fn a_missing_scene_file_is_exit_status_2() {
 
 #[test]
 fn commands_of_later_issues_say_so() {
-    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"], &["bench"]] {
+    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"], &["bench"], &["run", "scenes/lab.ron", "--headless", "--strategy", "oracle"]] {
         let out = pomona(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"), "{args:?}");

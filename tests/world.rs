@@ -107,13 +107,19 @@ fn untouched_apples_hang_still_for_ten_minutes() {
     let start = part_poses(app.world_mut());
     step_ticks(&mut app, 36_000);
     let end = part_poses(app.world_mut());
+    // G harvests meanwhile: apples it touched or picked do not count.
+    let touched: Vec<PartKind> = app.world().resource::<pomona::robot::ArmContacts>().0.iter().map(|c| c.part).collect();
+    let picked: Vec<PartKind> = app.world().resource::<Harvest>().picked.iter().map(|p| PartKind::Apple(p.0)).collect();
     let mut worst = 0.0f32;
+    let mut untouched = 0;
     for ((kind, t0, _), (_, t1, _)) in start.iter().zip(&end) {
-        if matches!(kind, PartKind::Apple(_)) {
+        if matches!(kind, PartKind::Apple(_)) && !touched.contains(kind) && !picked.contains(kind) {
             worst = worst.max(t0.distance(*t1));
+            untouched += 1;
         }
     }
-    println!("largest apple displacement over 10 min: {:.2e} m", worst);
+    println!("largest displacement of the {untouched} untouched apples over 10 min: {:.2e} m", worst);
+    assert!(untouched >= 10, "only {untouched} apples left untouched");
     assert!(worst < 0.001, "an apple moved {worst} m");
 }
 

@@ -140,6 +140,16 @@ impl HarvestGraph {
                 *c = colour;
             }
         }
+        // The node moved: its edges keep Euclidean weights.
+        let position = self.graph[n].position;
+        let touching: Vec<_> = self.graph.edges(n).map(|e| (e.id(), e.target())).collect();
+        for (out_arc, other) in touching {
+            let weight = position.distance(self.graph[other].position);
+            self.graph[out_arc].weight = weight;
+            if let Some(back) = self.graph.find_edge(other, n) {
+                self.graph[back].weight = weight;
+            }
+        }
     }
 
     /// G sees an apple from its node `from`: a new red node, or the known apple node recoloured

@@ -61,6 +61,7 @@ pub(super) fn operate_grippers(
     mut events: MessageWriter<GripperEvent>,
     mut arms: Query<(&Arm, Option<&mut Gripper>)>,
     apples: Query<(Entity, &Apple, &Transform), (Without<Held>, Without<InBin>)>,
+    joints: Query<&ImpulseJoint>,
     clock: Res<SimClock>,
 ) {
     for request in requests.read() {
@@ -80,7 +81,12 @@ pub(super) fn operate_grippers(
                 Some(&(entity, index, _)) => {
                     let (_, _, transform) = apples.get(entity).expect("a candidate apple");
                     let offset = arm.world_from_tcp.inverse().transform_point3(transform.translation.as_dvec3());
-                    commands.entity(entity).remove::<ImpulseJoint>().insert((
+                    // The stem is cut by freeing its joint (no locked axes) rather than removing
+                    // it: bevy_rapier applies joint changes every tick but removals only once per
+                    // frame, which would make a run in the viewer differ from one headless.
+                    let stem_parent = joints.get(entity).map(|j| j.parent).unwrap_or(entity);
+                    commands.entity(entity).insert((
+                        ImpulseJoint::new(stem_parent, TypedJoint::GenericJoint(GenericJointBuilder::new(JointAxesMask::empty()).build())),
                         RigidBody::KinematicPositionBased,
                         CollisionGroups::new(groups::APPLE, groups::APPLE | groups::BIN | groups::GROUND),
                         Held { since_tick: clock.tick, offset },

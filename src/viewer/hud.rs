@@ -26,18 +26,26 @@ fn update_hud(
     clock: Res<SimClock>,
     settings: Res<SimSettings>,
     status: Res<EpisodeStatus>,
+    state: Res<State<crate::fsm::HarvestState>>,
+    harvester: Res<crate::fsm::Harvester>,
+    harvest: Res<crate::world::Harvest>,
     mut text: Query<&mut Text, With<HudText>>,
 ) {
     let scene = &scene.0;
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
-    let state = status.outcome.map_or("running", |o| o.name());
+    let outcome = status.outcome.map_or("running", |o| o.name());
+    let graph = &harvester.graph;
     let line = format!(
-        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | {state}\nleft-drag orbit | right-drag pan | wheel zoom",
+        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom",
         scene.geometry.apples.len(),
         settings.strategy.name(),
         settings.seed,
         clock.seconds(&settings),
         clock.tick,
+        state.get().name(),
+        graph.apples(crate::graph::AppleNode::Red).len(),
+        graph.apples(crate::graph::AppleNode::Blue).len(),
+        harvest.picked.len(),
     );
     for mut t in &mut text {
         if t.0 != line {

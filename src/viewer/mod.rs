@@ -3,6 +3,7 @@
 
 mod camera;
 mod feeds;
+mod graph;
 mod hud;
 mod parts;
 mod screenshot;
@@ -23,6 +24,9 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     pub frames: u32,
     pub size: (u32, u32),
+    /// Close the window when the episode ends and print its report (`pomona run` in a window):
+    /// as JSON with `Some(true)`, as a summary with `Some(false)`.
+    pub report_at_end: Option<bool>,
 }
 
 /// Drawing and input on top of `SimPlugin`.
@@ -34,11 +38,35 @@ impl Plugin for ViewerPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin));
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin));
         if let Some(path) = &self.options.screenshot {
             app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
         }
+        if let Some(json) = self.options.report_at_end {
+            app.insert_resource(ReportAtEnd { json, started: std::time::Instant::now() }).add_systems(Last, report_at_end);
+        }
     }
+}
+
+#[derive(Resource)]
+struct ReportAtEnd {
+    json: bool,
+    started: std::time::Instant,
+}
+
+/// Prints the episode's report once it ends, and closes the window.
+fn report_at_end(world: &mut World) {
+    if world.resource::<crate::app::EpisodeStatus>().outcome.is_none() {
+        return;
+    }
+    let settings = world.resource::<ReportAtEnd>();
+    let report = crate::app::report(world, settings.started.elapsed().as_secs_f64());
+    if settings.json {
+        println!("{}", serde_json::to_string_pretty(&report).expect("reports serialise"));
+    } else {
+        println!("{report}");
+    }
+    world.write_message(AppExit::Success);
 }
 
 /// Opens the viewer and runs until the window closes (or the screenshot is saved).
@@ -50,8 +78,13 @@ pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOption
         resolution: WindowResolution::new(view.size.0, view.size.1),
         ..default()
     };
+    // One fixed tick per rendered frame (real time at 60 frames per second): Rapier refreshes
+    // some of its state only once per frame, so several ticks in one frame would make the run
+    // differ from the same run headless.
+    let timestep = crate::app::SimSettings::new(&scene, &options).timestep();
     let mut app = App::new();
     app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+        .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(timestep))
         .add_plugins(SimPlugin { scene, options })
         .add_plugins(ViewerPlugin { options: view });
     app.run().is_success()

@@ -1,7 +1,10 @@
-//! Meshes for the scene's parts, made from the same primitives as their colliders.
+//! Meshes for the scene's parts and the arms' links, made from the same primitives as their
+//! colliders.
 //!
-//! The mesh goes on a child entity: scaling a unit mesh there leaves the physics body's own
-//! transform unscaled (Rapier would scale the collider too).
+//! Each mesh is an entity of its own that follows its body every frame. Giving the bodies child
+//! entities instead would change the simulation: Rapier refreshes the global transforms of bodies
+//! with children only once per frame, so kinematic links would lag when a frame runs several
+//! fixed ticks, and a run in the viewer would differ from the same run headless.
 
 use std::collections::HashMap;
 use std::f32::consts::FRAC_PI_2;
@@ -12,16 +15,25 @@ use crate::scene::Material;
 use crate::scene::layout::Primitive;
 use crate::robot::ArmLink;
 use crate::robot::model::LinkGeometry;
-use crate::world::{TreeBody, WorldPart};
+use crate::world::WorldPart;
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Update, (make_tree_visible, add_part_meshes, add_arm_link_meshes));
+    app.add_systems(Update, (add_part_meshes, add_arm_link_meshes))
+        .add_systems(PostUpdate, follow_bodies.before(TransformSystems::Propagate));
 }
 
-/// Branches and leaves are children of the tree body; it must take part in visibility too.
-fn make_tree_visible(mut commands: Commands, trees: Query<Entity, Added<TreeBody>>) {
-    for tree in &trees {
-        commands.entity(tree).insert(Visibility::default());
+/// A mesh drawn at its body's pose times `local`.
+#[derive(Component, Debug)]
+struct FollowBody {
+    body: Entity,
+    local: Transform,
+}
+
+fn follow_bodies(bodies: Query<&Transform, Without<FollowBody>>, mut meshes: Query<(&FollowBody, &mut Transform)>) {
+    for (follow, mut transform) in &mut meshes {
+        if let Ok(body) = bodies.get(follow.body) {
+            *transform = *body * follow.local;
+        }
     }
 }
 
@@ -67,7 +79,7 @@ fn add_part_meshes(
                 (mesh, Transform::from_scale(2.0 * half_extents.as_vec3()))
             }
         };
-        commands.entity(entity).insert(Visibility::default()).with_child((Mesh3d(mesh), MeshMaterial3d(material), transform));
+        commands.spawn((Mesh3d(mesh), MeshMaterial3d(material), Transform::IDENTITY, FollowBody { body: entity, local: transform }));
     }
 }
 
@@ -97,10 +109,8 @@ fn add_arm_link_meshes(
             };
             children.push((Mesh3d(mesh), MeshMaterial3d(material.clone()), origin * local));
         }
-        let mut e = commands.entity(entity);
-        e.insert(Visibility::default());
-        for child in children {
-            e.with_child(child);
+        for (mesh, material, local) in children {
+            commands.spawn((mesh, material, Transform::IDENTITY, FollowBody { body: entity, local }));
         }
     }
 }

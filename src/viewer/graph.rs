@@ -1,0 +1,44 @@
+//! The harvest graph drawn over the scene, as in the paper's Figs. 2 and 9: red apple nodes (seen
+//! by G), blue ones (seen only by S), green position nodes; green connectivity and red visibility
+//! edges. G's current node has a ring, and the planned path is drawn bright.
+
+use bevy::prelude::*;
+
+use crate::fsm::Harvester;
+use crate::graph::{AppleNode, EdgeKind, NodeKind};
+
+pub(super) fn plugin(app: &mut App) {
+    app.add_systems(Update, draw_graph);
+}
+
+const RED: Color = Color::srgb(0.95, 0.1, 0.1);
+const BLUE: Color = Color::srgb(0.15, 0.35, 1.0);
+const GREEN: Color = Color::srgb(0.1, 0.85, 0.2);
+
+fn draw_graph(harvester: Res<Harvester>, mut gizmos: Gizmos) {
+    let graph = &harvester.graph;
+    for (a, b, edge) in graph.edges() {
+        let colour = match edge.kind {
+            EdgeKind::Connectivity => GREEN.with_alpha(0.8),
+            EdgeKind::Visibility => RED.with_alpha(0.5),
+        };
+        gizmos.line(graph.node(a).position.as_vec3(), graph.node(b).position.as_vec3(), colour);
+    }
+    for (n, node) in graph.nodes() {
+        let (colour, radius) = match node.kind {
+            NodeKind::Apple { colour: AppleNode::Red, radius, .. } => (RED, radius as f32 * 1.3),
+            NodeKind::Apple { colour: AppleNode::Blue, radius, .. } => (BLUE, radius as f32 * 1.3),
+            NodeKind::Position { .. } => (GREEN, 0.015),
+        };
+        let at = Isometry3d::from_translation(node.position.as_vec3());
+        gizmos.sphere(at, radius, colour);
+        if Some(n) == harvester.grasp_node {
+            gizmos.sphere(at, 0.035, Color::WHITE);
+        }
+    }
+    if let Some(path) = &harvester.path {
+        for w in path.nodes.windows(2) {
+            gizmos.line(graph.node(w[0]).position.as_vec3(), graph.node(w[1]).position.as_vec3(), Color::srgb(1.0, 0.9, 0.1));
+        }
+    }
+}

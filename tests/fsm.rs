@@ -1,0 +1,116 @@
+//! The paper's state machine, headless: every transition of Fig. 6, the paper scenes' outcomes,
+//! and identical reports from two runs of the same seed.
+
+mod common;
+
+use std::sync::Arc;
+
+use bevy::prelude::*;
+use pomona::app::{EpisodeStatus, RunOptions, Strategy, headless_app, run_episode, step_ticks};
+use pomona::fsm::{HarvestState, Harvester};
+use pomona::graph::AppleNode;
+use pomona::metrics::Outcome;
+use pomona::scene::{default_assets_dir, load_scene_str};
+use pomona::world::Apple;
+
+use HarvestState::*;
+
+fn grasp_only() -> RunOptions {
+    RunOptions { strategy: Some(Strategy::GraspOnly), ..Default::default() }
+}
+
+/// Steps until the episode ends; returns the states entered, in order.
+fn run_to_end(app: &mut App) -> Vec<HarvestState> {
+    for _ in 0..60 * 300 {
+        step_ticks(app, 1);
+        if app.world().resource::<EpisodeStatus>().outcome.is_some() {
+            break;
+        }
+    }
+    app.world().resource::<Harvester>().history.clone()
+}
+
+fn has_transition(history: &[HarvestState], from: HarvestState, to: HarvestState) -> bool {
+    history.windows(2).any(|w| w[0] == from && w[1] == to)
+}
+
+#[test]
+fn lab_picks_a_and_b_and_leaves_c_and_d_blue() {
+    let mut app = headless_app(common::scene("scenes/lab.ron"), grasp_only());
+    let history = run_to_end(&mut app);
+    for (from, to) in [
+        (Initialize, SimpleScan),
+        (SimpleScan, Continue),
+        (Continue, Plan),
+        (Plan, ToApple),
+        (ToApple, ReachGrab),
+        (ReachGrab, Drop),
+        (Drop, Continue),
+        (Plan, Extend),
+    ] {
+        assert!(has_transition(&history, from, to), "no {from:?} → {to:?} in {history:?}");
+    }
+    assert_eq!(app.world().resource::<EpisodeStatus>().outcome, Some(Outcome::BlueApplesLeft));
+    let mut picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
+    picked.sort();
+    assert_eq!(picked, vec![0, 1], "A and B rest in the bin");
+    let graph = &app.world().resource::<Harvester>().graph;
+    let blue: Vec<glam::DVec3> = graph.apples(AppleNode::Blue).into_iter().map(|n| graph.node(n).position).collect();
+    let scene = common::scene("scenes/lab.ron");
+    assert_eq!(blue.len(), 2, "C and D stay blue");
+    for (label, apple) in [("C", &scene.geometry.apples[2]), ("D", &scene.geometry.apples[3])] {
+        assert!(blue.iter().any(|b| b.distance(apple.position) < 0.02), "{label} is not among the blue nodes {blue:?}");
+    }
+}
+
+#[test]
+fn paper_sim_picks_a_and_leaves_b_blue() {
+    let report = run_episode(common::scene("scenes/paper_sim.ron"), grasp_only(), |_| {});
+    assert_eq!(report.outcome, Outcome::BlueApplesLeft);
+    let picked: Vec<bool> = report.apples.iter().map(|a| a.picked).collect();
+    assert_eq!(picked, vec![true, false]);
+    assert_eq!(report.apples_detected_blue, Some(1));
+    assert!(report.path_length_m.unwrap() > 0.5);
+    assert!(report.cycle_time_s.unwrap() > 0.0);
+}
+
+#[test]
+fn an_apple_missing_where_expected_turns_green_and_the_machine_continues() {
+    let mut app = headless_app(common::scene("scenes/lab.ron"), grasp_only());
+    // Let the scan find A and B, then take A away before G reaches it.
+    while *app.world().resource::<State<HarvestState>>().get() != ToApple {
+        step_ticks(&mut app, 1);
+    }
+    let world = app.world_mut();
+    let a = world.query::<(Entity, &Apple)>().iter(world).find(|(_, a)| a.index == 0).map(|(e, _)| e).unwrap();
+    world.despawn(a);
+    let history = run_to_end(&mut app);
+    assert!(has_transition(&history, ReachGrab, Continue), "{history:?}");
+    let picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
+    assert_eq!(picked, vec![1], "B is still picked");
+}
+
+#[test]
+fn with_every_apple_picked_the_harvest_concludes() {
+    // One apple in the open in front of G: nothing for S to add, nothing left after the pick.
+    let text = std::fs::read_to_string(common::repo_path("scenes/paper_sim.ron")).unwrap();
+    let start = text.find("    apples: Explicit([").unwrap();
+    let end = text[start..].find("]),").unwrap() + start + 3;
+    let text = format!("{}    apples: Explicit([(label: \"A\", position: (0.42, 0.68, 0.84), radius: 0.04)]),{}", &text[..start], &text[end..]);
+    let scene = Arc::new(load_scene_str(&text, "one_apple.ron", &default_assets_dir()).unwrap());
+    let mut app = headless_app(scene, grasp_only());
+    let history = run_to_end(&mut app);
+    assert_eq!(app.world().resource::<EpisodeStatus>().outcome, Some(Outcome::Harvested), "{history:?}");
+    assert_eq!(history.last(), Some(&Continue));
+    assert!(!history.contains(&Extend));
+}
+
+#[test]
+fn two_runs_with_the_same_seed_report_the_same() {
+    let run = || {
+        let mut report = run_episode(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), ..grasp_only() }, |_| {});
+        report.wall_time_s = 0.0;
+        serde_json::to_string(&report).unwrap()
+    };
+    assert_eq!(run(), run());
+}
