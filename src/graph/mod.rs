@@ -116,7 +116,9 @@ impl HarvestGraph {
         n
     }
 
-    /// The apple node an observation at `center` belongs to: the nearest within 1.5 radii.
+    /// The apple node an observation at `center` belongs to: the nearest within 1.5 radii. This is
+    /// how detections are tracked across frames: a detection near a known apple refines its node
+    /// (running mean of position and size), anything else becomes a new node.
     pub fn find_apple(&self, center: DVec3, radius: f64) -> Option<NodeIndex> {
         self.graph
             .node_indices()

@@ -291,53 +291,6 @@ fn fit_cones(directions: &[DVec3], pixel_angle: f64, seed: u64) -> Vec<(DVec3, f
     cones
 }
 
-/// An apple known from earlier frames.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrackedApple {
-    pub center: DVec3,
-    pub radius: f64,
-    pub observations: u32,
-}
-
-/// Tracking across frames: a detection near a known apple (within a radius-scaled distance)
-/// updates its running mean; anything else is a new apple.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct AppleTracker {
-    pub apples: Vec<TrackedApple>,
-}
-
-impl AppleTracker {
-    /// Folds in a frame's detections; returns, for each, the index of the apple it updated or made.
-    pub fn update(&mut self, detections: &[Detection]) -> Vec<usize> {
-        detections
-            .iter()
-            .map(|d| {
-                let near = self
-                    .apples
-                    .iter()
-                    .enumerate()
-                    .map(|(i, a)| (i, a.center.distance(d.center), 1.5 * a.radius.max(d.radius)))
-                    .filter(|(_, dist, gate)| dist < gate)
-                    .min_by(|a, b| a.1.total_cmp(&b.1));
-                match near {
-                    Some((i, _, _)) => {
-                        let a = &mut self.apples[i];
-                        let n = a.observations as f64;
-                        a.center = (a.center * n + d.center) / (n + 1.0);
-                        a.radius = (a.radius * n + d.radius) / (n + 1.0);
-                        a.observations += 1;
-                        i
-                    }
-                    None => {
-                        self.apples.push(TrackedApple { center: d.center, radius: d.radius, observations: 1 });
-                        self.apples.len() - 1
-                    }
-                }
-            })
-            .collect()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -366,17 +319,6 @@ mod tests {
         assert!(!is_apple_colour([107, 77, 51], &s)); // bark
         assert!(!is_apple_colour([56, 133, 46], &s)); // leaf
         assert!(!is_apple_colour([158, 192, 230], &s)); // sky
-    }
-
-    #[test]
-    fn tracker_merges_nearby_detections() {
-        let det = |x: f64| Detection { center_px: (0.0, 0.0), radius_px: 5.0, center: DVec3::new(x, 0.0, 1.0), radius: 0.04, confidence: 1.0, pixels: 50 };
-        let mut t = AppleTracker::default();
-        assert_eq!(t.update(&[det(0.0), det(0.5)]), vec![0, 1]);
-        assert_eq!(t.update(&[det(0.01)]), vec![0]);
-        assert_eq!(t.apples.len(), 2);
-        assert!((t.apples[0].center.x - 0.005).abs() < 1e-12);
-        assert_eq!(t.apples[0].observations, 2);
     }
 }
 
