@@ -286,7 +286,8 @@ fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool) -> Res
     Ok(ExitCode::SUCCESS)
 }
 
-/// What the viewer is asked to show.
+/// What the viewer is asked to show (a build without the viewer reads only some of it).
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
 struct ViewRequest {
     screenshot: Option<PathBuf>,
     frames: u32,
