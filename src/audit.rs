@@ -6,7 +6,8 @@ use bevy::prelude::*;
 use serde::Serialize;
 
 use crate::app::CurrentScene;
-use crate::metrics::ground_truth::{TrueApple, pregrasp_reachable, visible_fractions};
+use crate::metrics::ground_truth::{TrueApple, visible_fractions};
+use crate::motion::grasp::reachable_pregrasp;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
@@ -66,7 +67,7 @@ fn compute_ground_truth(world: &mut World) {
         .map(|(i, a)| AppleTruth {
             index: i,
             label: a.label.clone(),
-            in_reach: pregrasp_reachable(&tcp, &world_from_base, a.position, a.radius, PREGRASP_STANDOFF_M),
+            in_reach: reachable_pregrasp(&tcp, &world_from_base, a.position, a.radius, PREGRASP_STANDOFF_M, &vec![0.0; tcp.chain.dof()]).is_some(),
             in_grasp_start_view: {
                 let c = start.world_from_camera.inverse().transform_point3(a.position).as_vec3();
                 start.frame.intrinsics.project(c).is_some_and(|(u, v)| start.frame.intrinsics.contains(u, v))

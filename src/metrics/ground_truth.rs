@@ -127,9 +127,3 @@ pub fn score_detections(detections: &[(DVec3, f64)], apples: &[TrueApple], visib
     }
     score
 }
-
-/// Whether G can put its TCP at a pre-grasp pose in front of an apple (see
-/// [`crate::motion::grasp::pregrasp_pose`]), with the gripper rolled by any multiple of 90°.
-pub fn pregrasp_reachable(tcp: &crate::robot::kinematics::ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64) -> bool {
-    crate::motion::grasp::reachable_pregrasp(tcp, world_from_base, center, radius, standoff, &vec![0.0; tcp.chain.dof()]).is_some()
-}

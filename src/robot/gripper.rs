@@ -7,7 +7,6 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
 use super::Arm;
-use crate::app::SimClock;
 use crate::scene::ArmRole;
 use crate::world::{Apple, Falling, Held, InBin, groups};
 
@@ -62,7 +61,6 @@ pub(super) fn operate_grippers(
     mut arms: Query<(&Arm, Option<&mut Gripper>)>,
     apples: Query<(Entity, &Apple, &Transform), (Without<Held>, Without<InBin>)>,
     joints: Query<&ImpulseJoint>,
-    clock: Res<SimClock>,
 ) {
     for request in requests.read() {
         let Some((arm, gripper)) = arms.iter_mut().find(|(a, _)| a.role == request.role) else { continue };
@@ -89,7 +87,7 @@ pub(super) fn operate_grippers(
                         ImpulseJoint::new(stem_parent, TypedJoint::GenericJoint(GenericJointBuilder::new(JointAxesMask::empty()).build())),
                         RigidBody::KinematicPositionBased,
                         CollisionGroups::new(groups::APPLE, groups::APPLE | groups::BIN | groups::GROUND),
-                        Held { since_tick: clock.tick, offset },
+                        Held { offset },
                     ));
                     gripper.holding = Some((entity, index));
                     events.write(GripperEvent::Grasped { role: request.role, apple: index });
@@ -99,7 +97,7 @@ pub(super) fn operate_grippers(
                 }
             }
         } else if let Some((entity, apple)) = gripper.holding.take() {
-            commands.entity(entity).remove::<Held>().insert((RigidBody::Dynamic, Velocity::zero(), Falling { since_tick: clock.tick, still_ticks: 0 }));
+            commands.entity(entity).remove::<Held>().insert((RigidBody::Dynamic, Velocity::zero(), Falling { still_ticks: 0 }));
             events.write(GripperEvent::Released { role: request.role, apple });
         }
     }

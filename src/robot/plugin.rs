@@ -219,12 +219,6 @@ impl Arm {
         Ok(())
     }
 
-    /// The body of the TCP link (what a grasped apple hangs on).
-    pub fn tcp_link_entity(&self) -> Entity {
-        let link = self.model.link(&self.tcp.chain.tip).expect("the TCP chain ends at a link of the model");
-        self.links[link]
-    }
-
     pub fn status(&self) -> &MoveStatus {
         &self.motion.status
     }

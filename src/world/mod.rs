@@ -21,14 +21,12 @@ pub(crate) fn plugin(app: &mut App) {
 /// An apple held by a gripper (its stem is cut): a kinematic body kept at `offset` in the TCP frame.
 #[derive(Component, Debug)]
 pub struct Held {
-    pub since_tick: u64,
     pub offset: glam::DVec3,
 }
 
 /// An apple let go, falling or rolling, not yet at rest in the bin.
 #[derive(Component, Debug)]
 pub struct Falling {
-    pub since_tick: u64,
     /// Consecutive ticks at rest inside the bin so far.
     pub still_ticks: u32,
 }
