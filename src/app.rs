@@ -1,141 +1,22 @@
-//! The simulation core shared by headless runs and the viewer: settings, the fixed-step clock, the
-//! ordered `SimSystems` chain, and the headless App and episode runner.
+//! The composition root: `SimPlugin` (every simulation plugin, in the fixed-step `SimSystems`
+//! chain), the headless App, the episode runner and its report. Nothing below imports it; the
+//! types the plugins share live in [`crate::sim`].
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use bevy::prelude::*;
 use bevy::state::app::StatesPlugin;
 use bevy::time::TimeUpdateStrategy;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
-use serde::{Deserialize, Serialize};
 
-use crate::graph::{AppleNode, NodeKind};
-use crate::metrics::{AppleOutcome, Outcome, RunReport};
+use crate::metrics::{AppleOutcome, ContactCounts, Outcome, RunReport};
+use crate::robot::Touched;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
 use crate::scene::LoadedScene;
-
-/// How G gets to apples: the paper's cooperative method, G alone, or an oracle baseline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Strategy {
-    /// S finds hidden apples and connects them to G's graph with HPIRC (the paper).
-    Hpirc,
-    /// S only scans; G picks what it can see itself.
-    GraspOnly,
-    /// Perfect knowledge of apples and free space: an upper bound for comparison.
-    Oracle,
-}
-
-impl Strategy {
-    pub fn name(self) -> &'static str {
-        match self {
-            Strategy::Hpirc => "hpirc",
-            Strategy::GraspOnly => "grasp-only",
-            Strategy::Oracle => "oracle",
-        }
-    }
-}
-
-/// What a run overrides of its scene.
-#[derive(Clone, Debug, Default)]
-pub struct RunOptions {
-    /// Replaces the scene's `simulation.seed`.
-    pub seed: Option<u64>,
-    /// Default `hpirc`.
-    pub strategy: Option<Strategy>,
-    /// Replaces the scene's `simulation.max_sim_time_s`.
-    pub max_sim_time_s: Option<f64>,
-}
-
-/// The scene being simulated.
-#[derive(Resource, Clone, Debug)]
-pub struct CurrentScene(pub Arc<LoadedScene>);
-
-/// Settings of this run, resolved from the scene and the options.
-#[derive(Resource, Clone, Debug)]
-pub struct SimSettings {
-    pub seed: u64,
-    pub strategy: Strategy,
-    /// Seconds of simulated time per fixed tick.
-    pub timestep_s: f64,
-    pub max_sim_time_s: f64,
-}
-
-impl SimSettings {
-    pub fn new(scene: &LoadedScene, options: &RunOptions) -> Self {
-        let sim = &scene.spec.simulation;
-        Self {
-            seed: options.seed.unwrap_or(sim.seed),
-            strategy: options.strategy.unwrap_or(Strategy::Hpirc),
-            timestep_s: sim.timestep_s,
-            max_sim_time_s: options.max_sim_time_s.unwrap_or(sim.max_sim_time_s),
-        }
-    }
-
-    pub fn timestep(&self) -> Duration {
-        Duration::from_secs_f64(self.timestep_s)
-    }
-}
-
-/// The run's one source of randomness: its seed. Subsystems take their own stream from it with
-/// [`SimRng::stream`] once, at startup, and keep it in their own resource.
-#[derive(Resource, Clone, Copy, Debug)]
-pub struct SimRng {
-    pub seed: u64,
-}
-
-impl SimRng {
-    pub fn stream(&self, name: &str) -> rand_chacha::ChaCha8Rng {
-        crate::rng::derive(self.seed, name)
-    }
-}
-
-/// Simulated time, counted in fixed ticks. No wall clock enters the simulation.
-#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SimClock {
-    pub tick: u64,
-}
-
-impl SimClock {
-    pub fn seconds(&self, settings: &SimSettings) -> f64 {
-        self.tick as f64 * settings.timestep_s
-    }
-}
-
-/// Set when the episode is over; the simulation may go on (the viewer keeps drawing it), but the
-/// report is taken at `end_tick`.
-#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct EpisodeStatus {
-    pub outcome: Option<Outcome>,
-    pub end_tick: u64,
-}
-
-impl EpisodeStatus {
-    /// Ends the episode, unless it already ended.
-    pub fn finish(&mut self, outcome: Outcome, tick: u64) {
-        if self.outcome.is_none() {
-            self.outcome = Some(outcome);
-            self.end_tick = tick;
-        }
-    }
-}
-
-/// One fixed tick, in order. Rapier's own sets run inside `Physics`.
-#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum SimSystems {
-    Sense,
-    Detect,
-    Graph,
-    Decide,
-    Plan,
-    Act,
-    Physics,
-    Audit,
-    Record,
-}
+use crate::sim::{CurrentScene, EpisodeStatus, EventLog, LoggedEvent, GraspActivity, Graph, RunOptions, SimClock, SimRng, SimSettings, SimSystems};
 
 /// The headless simulation core. The viewer adds drawing and input on top; both run these systems.
 pub struct SimPlugin {
@@ -165,6 +46,9 @@ impl Plugin for SimPlugin {
             .insert_resource(CurrentScene(self.scene.clone()))
             .init_resource::<SimClock>()
             .init_resource::<EpisodeStatus>()
+            .init_resource::<Graph>()
+            .init_resource::<GraspActivity>()
+            .init_resource::<EventLog>()
             .configure_sets(
                 FixedUpdate,
                 (PhysicsSet::SyncBackend, PhysicsSet::StepSimulation, PhysicsSet::Writeback).in_set(SimSystems::Physics),
@@ -223,7 +107,12 @@ pub fn step_ticks(app: &mut App, ticks: u64) {
 
 /// Runs one episode headless and reports it. `progress` is called with the fraction of the time
 /// limit simulated so far.
-pub fn run_episode(scene: Arc<LoadedScene>, options: RunOptions, mut progress: impl FnMut(f64)) -> RunReport {
+pub fn run_episode(scene: Arc<LoadedScene>, options: RunOptions, progress: impl FnMut(f64)) -> RunReport {
+    run_episode_logged(scene, options, progress).0
+}
+
+/// [`run_episode`], also returning the episode's event log.
+pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, mut progress: impl FnMut(f64)) -> (RunReport, Vec<LoggedEvent>) {
     let started = Instant::now();
     let mut app = headless_app(scene, options);
     let max_ticks = {
@@ -237,18 +126,35 @@ pub fn run_episode(scene: Arc<LoadedScene>, options: RunOptions, mut progress: i
             progress(tick as f64 / max_ticks.max(1) as f64);
         }
     }
-    report(app.world(), started.elapsed().as_secs_f64())
+    let report = report(app.world_mut(), started.elapsed().as_secs_f64());
+    (report, std::mem::take(&mut app.world_mut().resource_mut::<EventLog>().0))
 }
 
 /// The report of a finished episode (fields not computed yet are `None`).
-pub fn report(world: &World, wall_time_s: f64) -> RunReport {
+pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
+    let (fates, unmatched_nodes) = crate::audit::apple_fates(world);
     let scene = &world.resource::<CurrentScene>().0;
     let settings = world.resource::<SimSettings>();
     let status = world.resource::<EpisodeStatus>();
     let clock = SimClock { tick: status.end_tick };
     let truth = &world.resource::<crate::audit::GroundTruth>().apples;
     let harvester = world.resource::<crate::fsm::Harvester>();
+    let graph = world.resource::<Graph>();
+    let records: Vec<&crate::graph::AppleRecord> = graph.nodes().filter_map(|(_, n)| n.apple.as_ref()).collect();
     let picked: Vec<usize> = world.resource::<crate::world::Harvest>().picked.iter().filter(|(_, t)| *t <= status.end_tick).map(|(i, _)| *i).collect();
+    let mut contacts = ContactCounts::default();
+    // G's base standing on its own pedestal is no contact to report; any other link touching it is.
+    let own_pedestal = Touched::Part(PartKind::Pedestal(scene.grasp_arm()));
+    let g_model = &scene.robots[scene.grasp_arm()];
+    let g_base = &g_model.links[g_model.root].name;
+    let grasp_contacts = world
+        .resource::<crate::robot::ArmContacts>()
+        .0
+        .iter()
+        .filter(|c| c.started && c.tick <= status.end_tick && c.role == ArmRole::Grasp && !(c.touched == own_pedestal && &c.link == g_base));
+    for c in grasp_contacts {
+        contacts.add(&c.link, c.touched.name(), c.activity.name());
+    }
     RunReport {
         scene: scene.path.display().to_string(),
         seed: settings.seed,
@@ -256,15 +162,15 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
         apples_total: scene.geometry.apples.len(),
         apples_in_reach: Some(truth.iter().filter(|a| a.in_reach).count()),
         apples_picked: Some(picked.len()),
-        apples_detected_red: Some(harvester.graph.nodes().filter(|(_, n)| n.seen_by_grasp && !matches!(n.kind, NodeKind::Position { joints: Some(_) })).count()),
-        apples_detected_blue: Some(harvester.graph.apples(AppleNode::Blue).len()),
+        apples_detected_red: Some(records.iter().filter(|r| r.ever_red).count()),
+        apples_detected_blue: Some(records.iter().filter(|r| r.ever_blue).count()),
+        apples_red_in_c: records.iter().filter(|r| r.ever_red && r.certified).count(),
         hpirc_attempts: None,
         hpirc_successes: None,
         planning_time_ms: None,
         path_length_m: Some(harvester.path_length_m),
-        collisions: Some(
-            world.resource::<crate::robot::ArmContacts>().0.iter().filter(|c| c.started && c.tick <= status.end_tick && c.role == ArmRole::Grasp && matches!(c.part, PartKind::Branch(_))).count() as u32,
-        ),
+        collisions: Some(contacts.by_touched.get("wood").copied().unwrap_or(0)),
+        contacts,
         sim_time_s: clock.seconds(settings),
         wall_time_s,
         state_time_s: Some(harvester.state_ticks.iter().map(|(k, t)| ((*k).to_owned(), *t as f64 * settings.timestep_s)).collect()),
@@ -276,13 +182,18 @@ pub fn report(world: &World, wall_time_s: f64) -> RunReport {
         ticks: status.end_tick,
         apples: truth
             .iter()
-            .map(|a| AppleOutcome {
+            .zip(fates)
+            .map(|(a, (outcome, reason, nodes))| AppleOutcome {
                 label: a.label.clone(),
                 in_reach: a.in_reach,
                 in_grasp_start_view: a.in_grasp_start_view,
                 visible_from_grasp_start: a.visible_from_grasp_start,
                 picked: picked.contains(&a.index),
+                outcome,
+                reason,
+                nodes,
             })
             .collect(),
+        unmatched_nodes,
     }
 }

@@ -5,7 +5,14 @@
 use bevy::prelude::*;
 use serde::Serialize;
 
-use crate::app::CurrentScene;
+use crate::fsm::Harvester;
+use crate::graph::{AppleRecord, NodeOutcome};
+use crate::metrics::{Fate, NodeReport};
+use crate::robot::GripperEvent;
+use crate::sim::{CurrentScene, Graph, SimClock, SimSystems};
+use crate::world::{Apple, Fallen, Falling, Held, InBin};
+use glam::DVec3;
+use petgraph::graph::NodeIndex;
 use crate::metrics::ground_truth::{TrueApple, visible_fractions};
 use crate::motion::grasp::reachable_pregrasp;
 use crate::robot::Arm;
@@ -14,11 +21,149 @@ use crate::scene::layout::PartKind;
 use crate::sensing::{Surface, preview, surfaces};
 
 pub(crate) fn plugin(app: &mut App) {
-    app.init_resource::<GroundTruth>().add_systems(PostStartup, compute_ground_truth);
+    app.init_resource::<GroundTruth>()
+        .init_resource::<GraspMisses>()
+        .add_systems(PostStartup, compute_ground_truth)
+        .add_systems(FixedUpdate, record_grasp_misses.in_set(SimSystems::Audit));
 }
 
-/// How far short of the apple's surface G's pre-grasp pose is, metres.
-pub const PREGRASP_STANDOFF_M: f64 = 0.05;
+/// For each grasp that closed on nothing: the tick, the nearest apple (scene index) and how far
+/// G's TCP was from its centre (ground truth).
+#[derive(Resource, Debug, Default)]
+pub struct GraspMisses(pub Vec<(u64, usize, f64)>);
+
+fn record_grasp_misses(mut events: MessageReader<GripperEvent>, clock: Res<SimClock>, arms: Query<&Arm>, apples: Query<(&Apple, &Transform)>, mut misses: ResMut<GraspMisses>) {
+    for event in events.read() {
+        if let GripperEvent::Missed { role } = event
+            && let Some(arm) = arms.iter().find(|a| a.role == *role)
+        {
+            let tcp = arm.world_from_tcp.translation;
+            let nearest = apples.iter().map(|(a, t)| (a.index, t.translation.as_dvec3().distance(tcp))).min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            if let Some((apple, distance)) = nearest {
+                misses.0.push((clock.tick, apple, distance));
+            }
+        }
+    }
+}
+
+/// Where a real apple is now: the simulation's truth.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum AppleWhere {
+    OnTree,
+    Held,
+    InBin,
+    Fallen,
+    /// Let go and still moving.
+    Falling,
+}
+
+/// Every real apple's whereabouts, in scene order; each apple is in exactly one place.
+pub fn apple_whereabouts(world: &mut World) -> Vec<AppleWhere> {
+    let n = world.resource::<CurrentScene>().0.geometry.apples.len();
+    let mut out = vec![AppleWhere::OnTree; n];
+    let mut q = world.query::<(&Apple, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>)>();
+    for (apple, held, in_bin, fallen, falling) in q.iter(world) {
+        out[apple.index] = match (held, in_bin, fallen, falling) {
+            (true, ..) => AppleWhere::Held,
+            (_, true, ..) => AppleWhere::InBin,
+            (_, _, true, _) => AppleWhere::Fallen,
+            (_, _, _, true) => AppleWhere::Falling,
+            _ => AppleWhere::OnTree,
+        };
+    }
+    out
+}
+
+/// How far an apple still on its stem may swing from where it grew before it counts as knocked
+/// off, metres.
+const KNOCKED_OFF_M: f64 = 0.1;
+
+/// Each real apple's fate, and the apple nodes that match none. Nodes are matched to the nearest
+/// real apple (where it grew) within two of its radii.
+pub fn apple_fates(world: &mut World) -> (Vec<(Fate, String, Vec<usize>)>, Vec<NodeReport>) {
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let whereabouts = apple_whereabouts(world);
+    let positions: Vec<DVec3> = {
+        let mut q = world.query::<(&Apple, &Transform)>();
+        let mut p = vec![DVec3::ZERO; scene.geometry.apples.len()];
+        for (a, t) in q.iter(world) {
+            p[a.index] = t.translation.as_dvec3();
+        }
+        p
+    };
+    let misses = world.resource::<GraspMisses>().0.clone();
+    let harvester = world.resource::<Harvester>();
+    let graph = world.resource::<Graph>();
+    let in_c = harvester.grasp_node.map(|n| graph.connected_subgraph(n)).unwrap_or_default();
+    let mut matched: Vec<Vec<usize>> = vec![Vec::new(); scene.geometry.apples.len()];
+    let mut unmatched = Vec::new();
+    for (n, node) in graph.nodes() {
+        let Some(record) = &node.apple else { continue };
+        let nearest = scene.geometry.apples.iter().enumerate().map(|(i, a)| (i, a.position.distance(node.position), a.radius)).min_by(|a, b| a.1.total_cmp(&b.1));
+        match nearest {
+            Some((i, d, r)) if d < 2.0 * r => matched[i].push(n.index()),
+            _ => unmatched.push(NodeReport {
+                node: n.index(),
+                position: node.position.to_array(),
+                ever_red: record.ever_red,
+                ever_blue: record.ever_blue,
+                attempts: record.attempts,
+                outcome: record.outcome.as_ref().map(|o| format!("{o:?}")),
+            }),
+        }
+    }
+    let fates = (0..scene.geometry.apples.len())
+        .map(|i| {
+            let nodes = matched[i].clone();
+            let fate = match whereabouts[i] {
+                AppleWhere::InBin => (Fate::Picked, "rests in the bin".to_owned()),
+                AppleWhere::Fallen | AppleWhere::Falling => (Fate::DroppedOutsideBin, "let go, it missed the bin".to_owned()),
+                AppleWhere::Held => (Fate::NotAttempted, "still held when the episode ended".to_owned()),
+                AppleWhere::OnTree if positions[i].distance(scene.geometry.apples[i].position) > KNOCKED_OFF_M => {
+                    (Fate::KnockedOff, format!("{:.2} m from where it grew", positions[i].distance(scene.geometry.apples[i].position)))
+                }
+                AppleWhere::OnTree => {
+                    let missed_by: Vec<f64> = misses.iter().filter(|m| m.1 == i).map(|m| m.2).collect();
+                    node_fate(graph, &nodes, &in_c, &missed_by)
+                }
+            };
+            (fate.0, fate.1, nodes)
+        })
+        .collect();
+    (fates, unmatched)
+}
+
+/// The fate of an apple still on the tree, from what the planner made of its nodes; `missed_by`
+/// holds how far off each grasp that missed it was.
+fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::collections::BTreeSet<NodeIndex>, missed_by: &[f64]) -> (Fate, String) {
+    if nodes.is_empty() {
+        return (Fate::NotAttempted, "never detected in G's space".to_owned());
+    }
+    let records: Vec<(NodeIndex, &AppleRecord)> = nodes.iter().map(|&n| NodeIndex::new(n)).filter_map(|n| graph.node(n).apple.as_ref().map(|r| (n, r))).collect();
+    for (_, r) in &records {
+        match &r.outcome {
+            Some(NodeOutcome::Gone) => return (Fate::Gone, "G looked for it and did not find it".to_owned()),
+            Some(NodeOutcome::Unreachable { reason }) => return (Fate::Unreachable, reason.clone()),
+            Some(NodeOutcome::NoCertifiedApproach { reason }) => return (Fate::NoCertifiedApproach, reason.clone()),
+            Some(NodeOutcome::GraspMissed { attempts }) => {
+                let by = missed_by.iter().map(|m| format!("{m:.3}")).collect::<Vec<_>>().join(", ");
+                return (Fate::GraspMissed, format!("{attempts} grasps closed on nothing; the TCP was off its centre by {by} m"));
+            }
+            Some(NodeOutcome::Released) | None => {}
+        }
+    }
+    if records.iter().all(|(_, r)| !r.ever_red) {
+        return (Fate::NotAttempted, "not in C: seen only by S".to_owned());
+    }
+    if records.iter().any(|(n, _)| in_c.contains(n)) {
+        return (Fate::NotAttempted, "in C, not reached before the episode ended".to_owned());
+    }
+    match records.iter().find_map(|(_, r)| r.blocked.as_ref()) {
+        Some(NodeOutcome::Unreachable { reason }) => (Fate::Unreachable, reason.clone()),
+        Some(NodeOutcome::NoCertifiedApproach { reason }) => (Fate::NoCertifiedApproach, reason.clone()),
+        _ => (Fate::NoCertifiedApproach, "no image certified an approach to it".to_owned()),
+    }
+}
 
 /// What is true of one apple at the start.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -67,7 +212,7 @@ fn compute_ground_truth(world: &mut World) {
         .map(|(i, a)| AppleTruth {
             index: i,
             label: a.label.clone(),
-            in_reach: reachable_pregrasp(&tcp, &world_from_base, a.position, a.radius, PREGRASP_STANDOFF_M, &vec![0.0; tcp.chain.dof()]).is_some(),
+            in_reach: reachable_pregrasp(&tcp, &world_from_base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some(),
             in_grasp_start_view: {
                 let c = start.world_from_camera.inverse().transform_point3(a.position).as_vec3();
                 start.frame.intrinsics.project(c).is_some_and(|(u, v)| start.frame.intrinsics.contains(u, v))

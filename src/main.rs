@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
-use pomona::app::{RunOptions, Strategy, headless_app, run_episode, step_ticks};
+use pomona::app::{headless_app, run_episode_logged, step_ticks};
+use pomona::sim::{RunOptions, Strategy};
 use pomona::robot::Arm;
 use pomona::scene::ArmRole;
 use pomona::scene::{LoadedScene, SceneError, default_assets_dir, load_scene};
@@ -26,9 +27,12 @@ struct EpisodeArgs {
     /// Seed of the run's random number generator (default: the scene's `simulation.seed`).
     #[arg(long)]
     seed: Option<u64>,
-    /// How G reaches apples.
-    #[arg(long, value_enum, default_value = "hpirc")]
+    /// How G reaches apples (only `grasp-only` is built so far; the others are refused).
+    #[arg(long, value_enum, default_value = "grasp-only")]
     strategy: Strategy,
+    /// Replace a procedural scene's tree and apple seeds by seeds derived from N.
+    #[arg(long, value_name = "N")]
+    tree_seed: Option<u64>,
     /// End the episode after this many simulated seconds (default: the scene's `max_sim_time_s`).
     #[arg(long, value_name = "SECONDS")]
     max_sim_time: Option<f64>,
@@ -72,6 +76,9 @@ enum Command {
         /// Record the episode to this file for `pomona replay`.
         #[arg(long, value_name = "FILE")]
         record: Option<PathBuf>,
+        /// Write the episode's events to this file, one JSON object a line (with --headless).
+        #[arg(long, value_name = "FILE")]
+        events: Option<PathBuf>,
         #[command(flatten)]
         episode: EpisodeArgs,
     },
@@ -156,7 +163,7 @@ fn main() -> ExitCode {
         screenshot: None,
         frames: 60,
         size: (1280, 800),
-        episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, max_sim_time: None },
+        episode: EpisodeArgs { seed: None, strategy: Strategy::GraspOnly, tree_seed: None, max_sim_time: None },
     });
     match execute(command) {
         Ok(code) => code,
@@ -171,28 +178,40 @@ fn load(path: &Path) -> Result<Arc<LoadedScene>, Failure> {
     Ok(Arc::new(load_scene(path, &default_assets_dir())?))
 }
 
+/// The scene an episode runs: the file, with `--tree-seed` applied.
+fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, Failure> {
+    let scene = load(path)?;
+    match episode.tree_seed {
+        None => Ok(scene),
+        Some(seed) => Ok(Arc::new(scene.with_tree_seed(seed)?)),
+    }
+}
+
 fn execute(command: Command) -> Result<ExitCode, Failure> {
     if let Command::View { episode, .. } | Command::Run { episode, .. } = &command
-        && episode.strategy == Strategy::Oracle
+        && episode.strategy != Strategy::GraspOnly
     {
-        return Err(not_yet("--strategy oracle"));
+        return Err(not_yet(&format!("--strategy {}", episode.strategy.name())));
     }
     match command {
         Command::View { scene, screenshot, frames, size, episode } => {
-            let scene = load(&scene)?;
+            let scene = load_episode(&scene, &episode)?;
             let view = ViewRequest { screenshot, frames, size, report_at_end: None };
             open_viewer(scene, episode.options(), view)
         }
-        Command::Run { scene, headless, json, record, episode } => {
+        Command::Run { scene, headless, json, record, events, episode } => {
             if record.is_some() {
                 return Err(not_yet("run --record"));
             }
-            let scene = load(&scene)?;
+            if events.is_some() && !headless {
+                return Err(Failure { message: "--events needs --headless in this build".into(), status: 2 });
+            }
+            let scene = load_episode(&scene, &episode)?;
             if !headless {
                 let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), report_at_end: Some(json) };
                 return open_viewer(scene, episode.options(), view);
             }
-            run_headless(scene, episode.options(), json)
+            run_headless(scene, episode.options(), json, events.as_deref())
         }
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { .. } => Err(not_yet("replay")),
@@ -265,9 +284,9 @@ fn sense(scene: Arc<LoadedScene>, role: ArmRole, joints: Option<Vec<f64>>, noise
     Ok(ExitCode::SUCCESS)
 }
 
-fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool) -> Result<ExitCode, Failure> {
+fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool, events: Option<&Path>) -> Result<ExitCode, Failure> {
     let show_progress = std::io::stderr().is_terminal();
-    let report = run_episode(scene, options, |fraction| {
+    let (report, log) = run_episode_logged(scene, options, |fraction| {
         if show_progress {
             let filled = (fraction.clamp(0.0, 1.0) * 30.0) as usize;
             eprint!("\r[{}{}] {:>3.0}%", "#".repeat(filled), ".".repeat(30 - filled), fraction * 100.0);
@@ -276,6 +295,14 @@ fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, json: bool) -> Res
     });
     if show_progress {
         eprintln!();
+    }
+    if let Some(path) = events {
+        let mut text = String::new();
+        for event in &log {
+            text.push_str(&serde_json::to_string(event).map_err(|e| io_failure(path, e))?);
+            text.push('\n');
+        }
+        std::fs::write(path, text).map_err(|e| io_failure(path, e))?;
     }
     if json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| Failure { message: e.to_string(), status: 1 })?;
@@ -304,7 +331,7 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
             return Err(Failure { message: format!("cannot take a screenshot: {problem}"), status: 1 });
         }
         eprintln!("no window: {problem}; running the episode headless instead");
-        return run_headless(scene, options, view.report_at_end.unwrap_or(false));
+        return run_headless(scene, options, view.report_at_end.unwrap_or(false), None);
     }
     let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, report_at_end: view.report_at_end });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
@@ -316,5 +343,5 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
         return Err(Failure { message: "this build has no viewer (built without the `viewer` feature)".into(), status: 2 });
     }
     eprintln!("no window: this build has no viewer (built without the `viewer` feature); running the episode headless instead");
-    run_headless(scene, options, view.report_at_end.unwrap_or(false))
+    run_headless(scene, options, view.report_at_end.unwrap_or(false), None)
 }

@@ -15,6 +15,13 @@ pub fn derive(seed: u64, name: &str) -> ChaCha8Rng {
     rng
 }
 
+/// A seed for the part `name` of something seeded with `seed` (a scene's tree, say): the first
+/// draw of that stream.
+pub fn derive_seed(seed: u64, name: &str) -> u64 {
+    use rand::RngCore;
+    derive(seed, name).next_u64()
+}
+
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }

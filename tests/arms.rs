@@ -8,7 +8,8 @@ use common::{arm_mut, finish_move};
 
 use bevy::prelude::*;
 use glam::{DAffine3, DQuat, DVec3};
-use pomona::app::{RunOptions, headless_app, step_ticks};
+use pomona::app::{headless_app, step_ticks};
+use pomona::sim::RunOptions;
 use pomona::motion::MoveStatus;
 use pomona::robot::kinematics::pose_error;
 use pomona::robot::ArmContacts;
@@ -70,15 +71,37 @@ fn link_bodies_touching_an_apple_are_recorded_as_ground_truth() {
     let apple_a = scene.geometry.apples[0].position;
     let mut app = headless_app(scene, RunOptions::default());
     step_ticks(&mut app, 1);
-    assert!(app.world().resource::<ArmContacts>().0.is_empty(), "contacts before anything moved");
-    // Drive G's TCP (between the fingers) to apple A's centre, keeping its orientation.
+    // Each arm's base stands on its pedestal; nothing else touches before anything moved.
+    let resting = |c: &&pomona::robot::ArmContact| !(c.link == "base_link" && matches!(c.touched, pomona::robot::Touched::Part(PartKind::Pedestal(_))));
+    assert!(app.world().resource::<ArmContacts>().0.iter().filter(resting).count() == 0, "contacts before anything moved");
+    // Drive G's right finger (0.055 m off the TCP, which lies between the open fingers) into
+    // apple A's centre, keeping the hand's orientation.
     let home = arm_mut(&mut app, ArmRole::Grasp).world_from_tcp;
-    arm_mut(&mut app, ArmRole::Grasp).move_tcp_to(DAffine3 { translation: apple_a, ..home }).unwrap();
+    let finger_in_apple = apple_a + home.matrix3.x_axis * 0.055;
+    arm_mut(&mut app, ArmRole::Grasp).move_tcp_to(DAffine3 { translation: finger_in_apple, ..home }).unwrap();
     finish_move(&mut app, ArmRole::Grasp);
     let contacts = &app.world().resource::<ArmContacts>().0;
     assert!(
-        contacts.iter().any(|c| c.role == ArmRole::Grasp && c.part == PartKind::Apple(0) && c.started),
+        contacts.iter().any(|c| c.role == ArmRole::Grasp && c.touched == pomona::robot::Touched::Part(PartKind::Apple(0)) && c.started),
         "no contact of G with apple A recorded: {contacts:?}"
     );
-    assert!(contacts.iter().all(|c| c.role == ArmRole::Grasp), "S never moved: {contacts:?}");
+    assert!(contacts.iter().filter(resting).all(|c| c.role == ArmRole::Grasp), "S never moved: {contacts:?}");
+}
+
+#[test]
+fn a_near_miss_is_no_contact() {
+    let scene = common::scene("scenes/lab.ron");
+    let apple = scene.geometry.apples[0].clone();
+    let mut app = headless_app(scene, RunOptions::default());
+    step_ticks(&mut app, 1);
+    // The fingers straddle apple A's centre with the TCP there: the inner face of each finger
+    // (0.05 m off the axis) keeps 1 cm from the apple's surface. Rapier's prediction distance
+    // (2 cm) reports such a pair; the ground truth must not.
+    let home = arm_mut(&mut app, ArmRole::Grasp).world_from_tcp;
+    assert!(0.055 - 0.005 - apple.radius >= 0.01, "the lab's apple A is narrower than the open gripper");
+    arm_mut(&mut app, ArmRole::Grasp).move_tcp_to(DAffine3 { translation: apple.position, ..home }).unwrap();
+    finish_move(&mut app, ArmRole::Grasp);
+    step_ticks(&mut app, 5);
+    let contacts = &app.world().resource::<ArmContacts>().0;
+    assert!(!contacts.iter().any(|c| c.touched == pomona::robot::Touched::Part(PartKind::Apple(0))), "a 1 cm gap was recorded as a contact: {contacts:?}");
 }

@@ -29,7 +29,7 @@ fn run_headless_json_prints_the_report() {
     }
     assert_eq!(report["scene"], "scenes/lab.ron");
     assert_eq!(report["seed"], 42);
-    assert_eq!(report["strategy"], "hpirc");
+    assert_eq!(report["strategy"], "grasp-only", "the default strategy, the only one built yet");
     assert_eq!(report["apples_total"], 4);
     assert_eq!(report["ticks"], 120);
     assert!((report["sim_time_s"].as_f64().unwrap() - 2.0).abs() < 1e-9);

@@ -5,7 +5,8 @@ mod common;
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::{ImpulseJoint, Velocity};
-use pomona::app::{RunOptions, SimClock, headless_app, step_ticks};
+use pomona::app::{headless_app, step_ticks};
+use pomona::sim::{RunOptions, SimClock};
 use pomona::scene::layout::PartKind;
 use pomona::world::{Apple, part_poses};
 

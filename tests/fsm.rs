@@ -6,10 +6,11 @@ mod common;
 use std::sync::Arc;
 
 use bevy::prelude::*;
-use pomona::app::{EpisodeStatus, RunOptions, Strategy, headless_app, run_episode, step_ticks};
+use pomona::app::{headless_app, run_episode, step_ticks};
+use pomona::sim::{EpisodeStatus, RunOptions, Strategy};
 use pomona::fsm::{HarvestState, Harvester};
 use pomona::graph::AppleNode;
-use pomona::metrics::Outcome;
+use pomona::metrics::{Fate, Outcome};
 use pomona::scene::{default_assets_dir, load_scene_str};
 use pomona::world::Apple;
 
@@ -54,7 +55,7 @@ fn lab_picks_a_and_b_and_leaves_c_and_d_blue() {
     let mut picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
     picked.sort();
     assert_eq!(picked, vec![0, 1], "A and B rest in the bin");
-    let graph = &app.world().resource::<Harvester>().graph;
+    let graph = app.world().resource::<pomona::sim::Graph>();
     let blue: Vec<glam::DVec3> = graph.apples(AppleNode::Blue).into_iter().map(|n| graph.node(n).position).collect();
     let scene = common::scene("scenes/lab.ron");
     assert_eq!(blue.len(), 2, "C and D stay blue");
@@ -113,4 +114,49 @@ fn two_runs_with_the_same_seed_report_the_same() {
         serde_json::to_string(&report).unwrap()
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn the_paper_scenes_are_harvested_without_touching_wood_or_the_other_arm() {
+    for (path, picked) in [("scenes/lab.ron", vec![true, true, false, false]), ("scenes/paper_sim.ron", vec![true, false])] {
+        let report = run_episode(common::scene(path), grasp_only(), |_| {});
+        assert_eq!(report.apples.iter().map(|a| a.picked).collect::<Vec<_>>(), picked, "{path}: {:?}", report.apples);
+        assert_eq!(report.collisions, Some(0), "{path}: {:?}", report.contacts);
+        for kind in ["wood", "other_arm", "pedestal"] {
+            assert_eq!(report.contacts.by_touched.get(kind), None, "{path}: G touched {kind}: {:?}", report.contacts);
+        }
+        // The apples S alone saw wait for HPIRC, and say so.
+        for a in report.apples.iter().filter(|a| !a.picked) {
+            assert_eq!(a.outcome, Fate::NotAttempted, "{path}: {a:?}");
+            assert!(a.reason.contains("seen only by S"), "{path}: {a:?}");
+        }
+    }
+}
+
+#[test]
+fn every_apple_of_procedural_orchards_is_accounted_for() {
+    let orchard = common::scene("scenes/orchard.ron");
+    for tree_seed in [0, 4, 9] {
+        let scene = Arc::new(orchard.with_tree_seed(tree_seed).unwrap());
+        let report = run_episode(scene, grasp_only(), |_| {});
+        let at = format!("tree seed {tree_seed}");
+        assert_eq!(report.apples.len(), report.apples_total, "{at}");
+        let picked = report.apples.iter().filter(|a| a.picked).count();
+        assert_eq!(Some(picked), report.apples_picked, "{at}");
+        assert!(picked <= report.apples_red_in_c, "{at}: picked {picked} of {} red in C", report.apples_red_in_c);
+        for a in &report.apples {
+            assert_eq!(a.picked, a.outcome == Fate::Picked, "{at}: {a:?}");
+            assert!(!a.reason.is_empty(), "{at}: no reason for {a:?}");
+            // An apple the planner gave up on was one it had a node for.
+            if matches!(a.outcome, Fate::Unreachable | Fate::NoCertifiedApproach | Fate::GraspMissed | Fate::Gone) {
+                assert!(!a.nodes.is_empty(), "{at}: {a:?}");
+            }
+        }
+        // Every contact is counted once, in each breakdown.
+        let c = &report.contacts;
+        for (name, breakdown) in [("link", &c.by_link), ("touched", &c.by_touched), ("activity", &c.by_activity)] {
+            assert_eq!(breakdown.values().sum::<u32>(), c.total, "{at}: by {name}: {c:?}");
+        }
+        assert_eq!(Some(c.wood_by_activity.values().sum::<u32>()), report.collisions, "{at}: {c:?}");
+    }
 }

@@ -71,7 +71,7 @@ fn the_base_scene_of_the_malformed_cases_is_valid() {
 #[test]
 fn unknown_field() {
     let e = error_of("    arms: [", "    colour: 3,\n    arms: [");
-    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `motion`, `detection`, or `hpirc` instead");
+    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `motion`, `detection`, `planning`, or `hpirc` instead");
 }
 
 #[test]

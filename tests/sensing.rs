@@ -7,7 +7,8 @@ use common::arm_mut;
 
 use bevy::prelude::*;
 use glam::DAffine3;
-use pomona::app::{RunOptions, headless_app, step_ticks};
+use pomona::app::{headless_app, step_ticks};
+use pomona::sim::RunOptions;
 use pomona::metrics::ground_truth::{DetectionScore, TrueApple, score_detections, visible_fractions};
 use pomona::motion::scan;
 use pomona::scene::ArmRole;
@@ -19,7 +20,7 @@ use pomona::world::Apple;
 
 /// The joint configurations of an arm's scan that IK reaches.
 fn scan_configurations(app: &mut App, role: ArmRole) -> Vec<Vec<f64>> {
-    let scene = app.world().resource::<pomona::app::CurrentScene>().0.clone();
+    let scene = app.world().resource::<pomona::sim::CurrentScene>().0.clone();
     let spec = scene.spec.arms.iter().find(|a| a.role == role).unwrap().scan();
     let arm = arm_mut(app, role);
     let poses = scan::camera_poses(&spec, &arm.world_from_base);

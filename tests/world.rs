@@ -7,7 +7,8 @@ use common::{arm_mut, finish_move};
 
 use bevy::prelude::*;
 use glam::{DAffine3, DVec3};
-use pomona::app::{CurrentScene, RunOptions, headless_app, step_ticks};
+use pomona::app::{headless_app, step_ticks};
+use pomona::sim::{CurrentScene, RunOptions};
 use pomona::metrics::ground_truth::{TrueApple, visible_fractions};
 use pomona::motion::{MoveStatus, scan};
 use pomona::robot::GripperCommand;
@@ -108,7 +109,16 @@ fn untouched_apples_hang_still_for_ten_minutes() {
     step_ticks(&mut app, 36_000);
     let end = part_poses(app.world_mut());
     // G harvests meanwhile: apples it touched or picked do not count.
-    let touched: Vec<PartKind> = app.world().resource::<pomona::robot::ArmContacts>().0.iter().map(|c| c.part).collect();
+    let touched: Vec<PartKind> = app
+        .world()
+        .resource::<pomona::robot::ArmContacts>()
+        .0
+        .iter()
+        .filter_map(|c| match c.touched {
+            pomona::robot::Touched::Part(p) => Some(p),
+            pomona::robot::Touched::Arm(_) => None,
+        })
+        .collect();
     let picked: Vec<PartKind> = app.world().resource::<Harvest>().picked.iter().map(|p| PartKind::Apple(p.0)).collect();
     let mut worst = 0.0f32;
     let mut untouched = 0;

@@ -2,10 +2,10 @@
 
 use bevy::prelude::*;
 
-use super::{HarvestState, Harvester, conclude, go, on_enter_record};
-use crate::app::SimSystems;
+use super::{HarvestState, conclude, go, on_enter_record};
 use crate::graph::AppleNode;
 use crate::metrics::Outcome;
+use crate::sim::{Graph, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::Continue);
@@ -13,8 +13,8 @@ pub(super) fn plugin(app: &mut App) {
 }
 
 fn decide(world: &mut World) {
-    let harvester = world.resource::<Harvester>();
-    let left = harvester.graph.apples(AppleNode::Red).len() + harvester.graph.apples(AppleNode::Blue).len();
+    let graph = world.resource::<Graph>();
+    let left = graph.apples(AppleNode::Red).len() + graph.apples(AppleNode::Blue).len();
     if left > 0 {
         go(world, HarvestState::Plan);
     } else {

@@ -4,7 +4,7 @@ use bevy::prelude::*;
 
 use super::simple_scan::ScanPlan;
 use super::{HarvestState, Harvester, arm, go, on_enter_record};
-use crate::app::SimSystems;
+use crate::sim::{Graph, SimSystems};
 use crate::scene::ArmRole;
 
 pub(super) fn plugin(app: &mut App) {
@@ -17,9 +17,8 @@ fn initialize(world: &mut World) {
         let g = arm(world, ArmRole::Grasp);
         (g.world_from_tcp.translation, g.q.clone())
     };
-    let mut harvester = world.resource_mut::<Harvester>();
-    let start = harvester.graph.add_grasp_position(tcp, q, None);
-    harvester.grasp_node = Some(start);
+    let start = world.resource_mut::<Graph>().add_position(tcp, Some(q));
+    world.resource_mut::<Harvester>().grasp_node = Some(start);
     let plan = ScanPlan::for_scene(world);
     world.insert_resource(plan);
     go(world, HarvestState::SimpleScan);

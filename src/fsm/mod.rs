@@ -10,6 +10,8 @@ mod continue_state;
 mod drop;
 mod extend;
 mod initialize;
+mod look;
+mod moves;
 mod plan;
 mod reach_grab;
 mod simple_scan;
@@ -22,14 +24,17 @@ use bevy::state::state::StateTransition;
 use glam::DVec3;
 use petgraph::graph::NodeIndex;
 
-use crate::app::{SimClock, SimSystems};
-use crate::graph::{HarvestGraph, Path};
+use crate::graph::Path;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
+use crate::sim::{Event, EventLog, SimClock, SimSystems};
+
+pub use look::mask_own_geometry;
 
 pub fn plugin(app: &mut App) {
     app.init_state::<HarvestState>()
         .init_resource::<Harvester>()
+        .init_resource::<moves::GraspMoves>()
         .add_plugins((
             initialize::plugin,
             simple_scan::plugin,
@@ -83,12 +88,14 @@ impl HarvestState {
     }
 }
 
-/// What the state machine knows and is doing: the graph, G's node, the plan, and the accounts.
+/// What the state machine is doing: G's node, the plan, and the accounts. The graph is the
+/// [`Graph`] resource.
 #[derive(Resource, Debug, Default)]
 pub struct Harvester {
-    pub graph: HarvestGraph,
     /// The node G's end effector is at.
     pub grasp_node: Option<NodeIndex>,
+    /// The node of the bin's drop pose, once G has been there.
+    pub bin_node: Option<NodeIndex>,
     pub path: Option<Path>,
     /// The apple node being picked.
     pub target: Option<NodeIndex>,
@@ -102,9 +109,6 @@ pub struct Harvester {
     /// Tick at which SIMPLESCAN ended (the start of picking, for cycle times).
     pub scan_done_tick: Option<u64>,
 }
-
-/// How far short of an apple's surface G stops before the straight final approach, metres.
-pub const PREGRASP_STANDOFF_M: f64 = 0.08;
 
 /// The arm with `role`.
 fn arm(world: &mut World, role: ArmRole) -> Mut<'_, Arm> {
@@ -133,8 +137,18 @@ fn apply_state_transition(world: &mut World) {
     let _ = world.try_run_schedule(StateTransition);
 }
 
-fn record_entry(state: HarvestState) -> impl Fn(ResMut<Harvester>) {
-    move |mut h: ResMut<Harvester>| h.history.push(state)
+fn record_entry(state: HarvestState) -> impl Fn(ResMut<Harvester>, ResMut<EventLog>, Res<SimClock>) {
+    move |mut h: ResMut<Harvester>, mut log: ResMut<EventLog>, clock: Res<SimClock>| {
+        let from = h.history.last().map_or("", |s| s.name()).to_owned();
+        h.history.push(state);
+        log.push(clock.tick, Event::State { from, to: state.name().to_owned() });
+    }
+}
+
+/// Adds an event to the log at this tick.
+fn log(world: &mut World, event: Event) {
+    let now = tick(world);
+    world.resource_mut::<EventLog>().push(now, event);
 }
 
 /// Registers the entry record of a state.
@@ -152,6 +166,6 @@ fn conclude(world: &mut World, outcome: crate::metrics::Outcome) {
     let falling = world.query_filtered::<(), With<crate::world::Falling>>().iter(world).count();
     if falling == 0 {
         let now = tick(world);
-        world.resource_mut::<crate::app::EpisodeStatus>().finish(outcome, now);
+        world.resource_mut::<crate::sim::EpisodeStatus>().finish(outcome, now);
     }
 }

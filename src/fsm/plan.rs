@@ -3,7 +3,7 @@
 use bevy::prelude::*;
 
 use super::{HarvestState, Harvester, go, on_enter_record};
-use crate::app::SimSystems;
+use crate::sim::{Graph, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::Plan);
@@ -11,9 +11,9 @@ pub(super) fn plugin(app: &mut App) {
 }
 
 fn plan(world: &mut World) {
+    let Some(from) = world.resource::<Harvester>().grasp_node else { return };
+    let path = world.resource::<Graph>().plan(from);
     let mut harvester = world.resource_mut::<Harvester>();
-    let Some(from) = harvester.grasp_node else { return };
-    let path = harvester.graph.plan(from);
     harvester.target = path.as_ref().map(|p| p.target());
     let next = if path.is_some() { HarvestState::ToApple } else { HarvestState::Extend };
     harvester.path = path;

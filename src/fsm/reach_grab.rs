@@ -1,146 +1,167 @@
-//! REACHGRAB: G first looks at the target apple to confirm it is there (detection near the node);
-//! if it is not, the node turns green and the machine goes to CONTINUE. If it is, G approaches by
-//! open-loop visual servoing (move to a pre-grasp pose, then re-detect and halve the distance,
-//! repeatedly, along the approach line) and closes the gripper on it.
+//! REACHGRAB: G first looks at the target apple from its parent node to confirm it is there; if
+//! it is not, the node turns green and the machine goes to CONTINUE. If it is, the approach is
+//! certified again in this fresh image, and G enters the corridor and travels it to the
+//! pre-grasp point. Then open-loop visual servoing: re-detect, halve the distance along the
+//! corridor's axis, repeat; and close the gripper on the apple. A grasp that misses goes back out
+//! the way it came; the node stays red and may be tried again.
 
 use bevy::prelude::*;
-use glam::{DAffine3, DVec3};
+use glam::DVec3;
+use petgraph::graph::NodeIndex;
 
-use super::simple_scan::record_grasp_position;
-use super::{HarvestState, Harvester, PREGRASP_STANDOFF_M, arm, go, on_enter_record};
-use crate::app::SimSystems;
-use crate::graph::NodeKind;
-use crate::motion::MoveStatus;
-use crate::motion::grasp::reachable_pregrasp;
-use crate::motion::scan::look_pose;
+use super::look::{certify_approach, look, why_not};
+use super::moves::{Drive, GraspMoves, Target, drive};
+use super::{HarvestState, Harvester, arm, go, log, on_enter_record};
+use crate::graph::{Corridor, NodeKind, NodeOutcome};
 use crate::robot::{Gripper, GripperCommand};
 use crate::scene::ArmRole;
-use crate::sensing::capture;
+use crate::sim::{Event, GraspActivity, Graph, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::ReachGrab);
     app.init_resource::<Reach>()
-        .add_systems(OnEnter(HarvestState::ReachGrab), |mut r: ResMut<Reach>| *r = Reach::Look)
+        .add_systems(OnEnter(HarvestState::ReachGrab), |mut r: ResMut<Reach>| *r = Reach::Confirm)
         .add_systems(FixedUpdate, reach.in_set(SimSystems::Decide).run_if(in_state(HarvestState::ReachGrab)));
 }
 
 /// Servoing stops halving once the TCP is this close to the apple's estimated centre, metres.
 const FINAL_APPROACH_M: f64 = 0.035;
 
-#[derive(Resource, Debug, Default, Clone, Copy, PartialEq)]
+/// A re-detected apple may lie this far off the corridor's axis and still be grasped along it:
+/// the fingers close on an apple up to this far from the TCP.
+const AXIS_TOLERANCE_M: f64 = crate::robot::GRASP_TOLERANCE_M as f64;
+
+/// Grasps tried on one apple before it is given up.
+const MAX_GRASP_ATTEMPTS: u32 = 2;
+
+#[derive(Resource, Debug, Default, Clone, PartialEq)]
 enum Reach {
-    /// Turn the camera towards the apple.
+    /// Look from the parent node: is the apple there, and is its corridor still clear?
     #[default]
-    Look,
-    /// Confirm it by detection; if there, move to the pre-grasp pose.
     Confirm,
-    /// Re-detect and step closer, until close enough.
-    Servo { estimate: DVec3, radius: f64 },
-    /// Straight in to the estimated centre.
-    Final,
+    /// Along the corridor, and servoing towards the apple on its axis.
+    Servo { corridor: Box<Corridor>, estimate: DVec3, radius: f64 },
+    /// At the apple: close the gripper.
+    Close,
     /// The gripper was told to close.
     Closing,
+    /// Going back out the way G came, then CONTINUE.
+    Retreat,
 }
 
 fn reach(world: &mut World) {
-    let status = arm(world, ArmRole::Grasp).status().clone();
-    if status == MoveStatus::Moving {
-        return;
-    }
     let harvester = world.resource::<Harvester>();
     let target = harvester.target.expect("PLAN chose a target");
-    let expected = harvester.graph.node(target).clone();
-    let expected_radius = match expected.kind {
-        NodeKind::Apple { radius, .. } => radius,
-        NodeKind::Position { .. } => return give_up(world, target),
-    };
-    match *world.resource::<Reach>() {
-        Reach::Look => {
-            let mut g = arm(world, ArmRole::Grasp);
-            let camera = g.world_from_camera.translation;
-            let pose = look_pose(camera, expected.position - camera);
-            let goal = g.camera.solve_nearest(&(g.world_from_base.inverse() * pose), &g.q);
-            if let Ok(q) = goal {
-                let _ = g.move_joints(&q);
-            }
-            *world.resource_mut::<Reach>() = Reach::Confirm;
-        }
+    let parent = harvester.grasp_node.expect("G stands at the target's parent node");
+    let phase = world.resource::<Reach>().clone();
+    let driving = drive(world);
+    if driving == Drive::Busy {
+        return;
+    }
+    if let Drive::Failed(e) = &driving
+        && phase != Reach::Retreat
+    {
+        let why = NodeOutcome::Unreachable { reason: format!("the approach move failed: {e}") };
+        world.resource_mut::<Graph>().revoke_approach(parent, target, why.clone());
+        log(world, Event::NoApproach { node: target.index(), from: parent.index(), reason: format!("{why:?}") });
+        return retreat(world);
+    }
+    match phase {
         Reach::Confirm => {
-            let Some((center, radius)) = detect_near(world, expected.position, expected_radius) else {
-                return give_up(world, target);
+            let (expected, expected_radius) = match world.resource::<Graph>().node(target) {
+                node @ crate::graph::Node { kind: NodeKind::Apple { radius, .. }, .. } => (node.position, *radius),
+                _ => return finish(world, target, NodeOutcome::Gone),
             };
-            let mut g = arm(world, ArmRole::Grasp);
-            let (kin, base, q) = (g.tcp.clone(), g.world_from_base, g.q.clone());
-            let Some((pregrasp, _)) = reachable_pregrasp(&kin, &base, center, radius, PREGRASP_STANDOFF_M, &q) else {
-                return give_up(world, target);
+            let shot = look(world, ArmRole::Grasp);
+            let Some(d) = nearest(&shot.detections, expected, expected_radius).cloned() else {
+                return finish(world, target, NodeOutcome::Gone);
             };
-            if g.move_tcp_to(pregrasp).is_err() && g.move_joints_to_tcp(pregrasp).is_err() {
-                return give_up(world, target);
+            match certify_approach(world, &shot, &d) {
+                Err(e) => {
+                    world.resource_mut::<Graph>().revoke_approach(parent, target, why_not(&e));
+                    log(world, Event::NoApproach { node: target.index(), from: parent.index(), reason: e.to_string() });
+                    go(world, HarvestState::Continue);
+                }
+                Ok(corridor) => {
+                    world.resource_mut::<Graph>().grasp_sees_apple(parent, d.center, d.radius, Some(corridor.clone()));
+                    let mut moves = world.resource_mut::<GraspMoves>();
+                    moves.push(Target::Tcp(corridor.pose(corridor.start)), GraspActivity::Reach);
+                    moves.push(Target::Tcp(corridor.pose(corridor.end)), GraspActivity::Certified);
+                    *world.resource_mut::<Reach>() = Reach::Servo { corridor: Box::new(corridor), estimate: d.center, radius: d.radius };
+                }
             }
-            *world.resource_mut::<Reach>() = Reach::Servo { estimate: center, radius };
         }
-        Reach::Servo { estimate, radius } => {
-            if matches!(status, MoveStatus::Failed(_)) {
-                return give_up(world, target);
+        Reach::Servo { corridor, estimate, radius } => {
+            // Open-loop visual servoing: re-detect from here, then step closer along the axis.
+            let shot = look(world, ArmRole::Grasp);
+            let (estimate, radius) = nearest(&shot.detections, estimate, radius).map_or((estimate, radius), |d| (d.center, d.radius));
+            let axis = corridor.rotation.z_axis;
+            let on_axis = corridor.end + axis * (estimate - corridor.end).dot(axis);
+            let off_axis = on_axis.distance(estimate);
+            if off_axis > AXIS_TOLERANCE_M {
+                let why = NodeOutcome::NoCertifiedApproach { reason: format!("seen closer, the apple lies {off_axis:.3} m off its corridor's axis") };
+                world.resource_mut::<Graph>().revoke_approach(parent, target, why.clone());
+                log(world, Event::NoApproach { node: target.index(), from: parent.index(), reason: format!("{why:?}") });
+                return retreat(world);
             }
-            // Open-loop visual servoing: re-detect from here, then step closer along the line.
-            let (estimate, radius) = detect_near(world, estimate, radius).unwrap_or((estimate, radius));
-            let mut g = arm(world, ArmRole::Grasp);
-            let tcp = g.world_from_tcp;
-            let left = tcp.translation.distance(estimate);
+            let tcp = arm(world, ArmRole::Grasp).world_from_tcp.translation;
+            let left = tcp.distance(on_axis);
             let (next, phase) = if left > FINAL_APPROACH_M {
-                (tcp.translation.lerp(estimate, 0.5), Reach::Servo { estimate, radius })
+                (tcp.lerp(on_axis, 0.5), Reach::Servo { corridor: corridor.clone(), estimate, radius })
             } else {
-                (estimate, Reach::Final)
+                (on_axis, Reach::Close)
             };
-            if g.move_tcp_to(DAffine3 { translation: next, ..tcp }).is_err() {
-                return give_up(world, target);
-            }
+            world.resource_mut::<GraspMoves>().push(Target::Tcp(corridor.pose(next)), GraspActivity::Grasp);
             *world.resource_mut::<Reach>() = phase;
         }
-        Reach::Final => {
-            if matches!(status, MoveStatus::Failed(_)) {
-                return give_up(world, target);
-            }
+        Reach::Close => {
             world.write_message(GripperCommand { role: ArmRole::Grasp, close: true });
+            *world.resource_mut::<GraspActivity>() = GraspActivity::Grasp;
             *world.resource_mut::<Reach>() = Reach::Closing;
         }
         Reach::Closing => {
-            let holding = {
-                let mut q = world.query::<&Gripper>();
-                q.iter(world).any(|g| g.holding.is_some())
-            };
-            if holding {
-                go(world, HarvestState::Drop);
-            } else {
-                give_up(world, target);
+            let holding = world.query::<&Gripper>().iter(world).find_map(|g| g.holding);
+            log(world, Event::Grasp { node: target.index(), apple: holding.map(|h| h.1) });
+            if holding.is_some() {
+                return go(world, HarvestState::Drop);
             }
+            let attempts = {
+                let mut graph = world.resource_mut::<Graph>();
+                let record = graph.apple_record_mut(target).expect("the target is an apple");
+                record.attempts += 1;
+                record.attempts
+            };
+            if attempts >= MAX_GRASP_ATTEMPTS {
+                let outcome = NodeOutcome::GraspMissed { attempts };
+                world.resource_mut::<Graph>().finish_apple(target, outcome.clone());
+                log(world, Event::Outcome { node: target.index(), outcome });
+            }
+            retreat(world);
+        }
+        Reach::Retreat => {
+            *world.resource_mut::<GraspActivity>() = GraspActivity::Idle;
+            go(world, HarvestState::Continue);
         }
     }
 }
 
-/// G's camera frame from here: adds G's position to the graph and returns the detection near
-/// `expected` (updating the apple's node), if any.
-fn detect_near(world: &mut World, expected: DVec3, radius: f64) -> Option<(DVec3, f64)> {
-    let shot = capture(world, ArmRole::Grasp, None);
-    let g = arm(world, ArmRole::Grasp);
-    let (tcp, q) = (g.world_from_tcp.translation, g.q.clone());
-    let found = shot
-        .detections
+/// The detection nearest where the apple is expected, if near enough to be it.
+fn nearest(detections: &[crate::sensing::detect::Detection], expected: DVec3, radius: f64) -> Option<&crate::sensing::detect::Detection> {
+    detections
         .iter()
         .filter(|d| d.center.distance(expected) < 1.5 * radius.max(d.radius) + 0.02)
         .min_by(|a, b| a.center.distance(expected).total_cmp(&b.center.distance(expected)))
-        .map(|d| (d.center, d.radius));
-    let mut harvester = world.resource_mut::<Harvester>();
-    let here = record_grasp_position(&mut harvester, tcp, q);
-    if let Some((center, r)) = found {
-        harvester.graph.grasp_sees_apple(here, center, r);
-    }
-    found
 }
 
-/// The apple is not where expected (or cannot be reached): its node turns green.
-fn give_up(world: &mut World, target: petgraph::graph::NodeIndex) {
-    world.resource_mut::<Harvester>().graph.apple_gone(target);
+/// Back out the way G came, to the parent node.
+fn retreat(world: &mut World) {
+    world.resource_mut::<GraspMoves>().retreat();
+    *world.resource_mut::<Reach>() = Reach::Retreat;
+}
+
+/// The apple is done with; the machine goes on.
+fn finish(world: &mut World, target: NodeIndex, outcome: NodeOutcome) {
+    world.resource_mut::<Graph>().finish_apple(target, outcome.clone());
+    log(world, Event::Outcome { node: target.index(), outcome });
     go(world, HarvestState::Continue);
 }

@@ -1,16 +1,16 @@
 //! SIMPLESCAN: G pitches its camera up and down while stepping towards S; S runs its own scan at
 //! the same time. At each pose the arm's camera frame is searched for apples: G adds a green node
-//! where it stands and red nodes (with visibility edges) for the apples it sees; S adds blue nodes
-//! for apples nobody has seen yet. Only apples within G's reach count (G's configuration space).
+//! where it stands (joined to the last by a scan edge) and red nodes with visibility edges, each
+//! with the approach its image certifies; S adds blue nodes for apples nobody has seen yet.
 
 use bevy::prelude::*;
 
-use super::{HarvestState, Harvester, PREGRASP_STANDOFF_M, arm, go, on_enter_record, tick};
-use crate::app::{CurrentScene, SimSystems};
-use crate::motion::grasp::reachable_pregrasp;
+use super::look::{grasp_looks, move_looks_clear, search_looks, vantage_joints};
+use super::{HarvestState, Harvester, arm, go, log, on_enter_record, tick};
+use crate::graph::Provenance;
 use crate::motion::{MoveStatus, scan};
 use crate::scene::ArmRole;
-use crate::sensing::capture;
+use crate::sim::{CurrentScene, Event, GraspActivity, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::SimpleScan);
@@ -23,7 +23,38 @@ struct ArmScan {
     targets: Vec<Vec<f64>>,
     next: usize,
     moving: bool,
+    /// G only: a look aside from the scan node under way, the looks still to take there, and
+    /// the apples a vantage look was taken for (or found for none), so each gets one.
+    aside: Option<Aside>,
+    looks: Vec<Vec<f64>>,
+    vantaged: Vec<glam::DVec3>,
+    /// G only: its last frame at a scan node, against which its next scan move is checked.
+    last_shot: Option<crate::sensing::Capture>,
 }
+
+/// G going from a scan node to a vantage look at an apple it could not certify an approach to,
+/// and back: the move is recorded as a travelled edge, and the look may certify the approach.
+#[derive(Debug, Clone)]
+struct Aside {
+    node: petgraph::graph::NodeIndex,
+    node_joints: Vec<f64>,
+    phase: AsidePhase,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AsidePhase {
+    /// At the scan node: take the next look, or go on with the scan.
+    AtNode,
+    /// Going to a vantage.
+    Away,
+    /// Looked; to go back to the node.
+    ReturnPending,
+    /// Going back to the node.
+    Returning,
+}
+
+/// Detections this close are taken for the same apple when deciding on vantage looks, metres.
+const VANTAGE_SAME_APPLE_M: f64 = 0.05;
 
 /// Both arms' scans.
 #[derive(Resource, Debug, Default)]
@@ -42,7 +73,7 @@ impl ScanPlan {
             let a = arm(world, role);
             let poses = scan::camera_poses(&spec, &a.world_from_base);
             let targets = scan::joint_targets(&a.camera, &a.world_from_base, &poses, &a.q).into_iter().filter_map(Result::ok).collect();
-            *plan.arm_mut(role) = ArmScan { targets, next: 0, moving: false };
+            *plan.arm_mut(role) = ArmScan { targets, ..Default::default() };
         }
         plan
     }
@@ -65,19 +96,45 @@ fn scan_step(world: &mut World) {
         }
         let mut plan = world.resource_mut::<ScanPlan>();
         let state = plan.arm_mut(role);
-        if state.moving {
-            state.moving = false;
-            look_and_record(world, role);
+        if std::mem::take(&mut state.moving) {
+            match role {
+                ArmRole::Grasp => grasp_arrived(world),
+                ArmRole::Search => search_looks(world),
+            }
+        }
+        if role == ArmRole::Grasp && grasp_aside(world) {
+            done = false;
+            continue;
         }
         let mut plan = world.resource_mut::<ScanPlan>();
         let state = plan.arm_mut(role);
         if state.next < state.targets.len() {
             let target = state.targets[state.next].clone();
             state.next += 1;
+            if role == ArmRole::Grasp
+                && let Some(shot) = state.last_shot.take()
+            {
+                let clear = move_looks_clear(world, &shot, &target);
+                let mut plan = world.resource_mut::<ScanPlan>();
+                plan.grasp.last_shot = Some(shot);
+                if !clear {
+                    let pose = plan.grasp.next - 1;
+                    log(world, Event::ScanPoseSkipped { pose });
+                    done = false;
+                    continue;
+                }
+            }
+            let mut plan = world.resource_mut::<ScanPlan>();
+            let state = plan.arm_mut(role);
             state.moving = true;
             done = false;
             // Scan targets were solved within the joint limits, so the move starts.
             let _ = arm(world, role).move_joints(&target);
+            if role == ArmRole::Grasp {
+                *world.resource_mut::<GraspActivity>() = GraspActivity::Scan;
+            }
+        } else if role == ArmRole::Grasp {
+            *world.resource_mut::<GraspActivity>() = GraspActivity::Idle;
         }
     }
     if done {
@@ -87,32 +144,71 @@ fn scan_step(world: &mut World) {
     }
 }
 
-/// Takes the arm's camera frame where it stands and adds what it shows to the graph.
-pub(super) fn look_and_record(world: &mut World, role: ArmRole) {
-    let shot = capture(world, role, None);
-    let g = arm(world, ArmRole::Grasp);
-    let (tcp, q, kin, base) = (g.world_from_tcp.translation, g.q.clone(), g.tcp.clone(), g.world_from_base);
-    let in_reach = |c: glam::DVec3, r: f64| reachable_pregrasp(&kin, &base, c, r, PREGRASP_STANDOFF_M, &q).is_some();
-    let mut harvester = world.resource_mut::<Harvester>();
-    match role {
-        ArmRole::Grasp => {
-            let here = record_grasp_position(&mut harvester, tcp, q.clone());
-            for d in shot.detections.iter().filter(|d| in_reach(d.center, d.radius)) {
-                harvester.graph.grasp_sees_apple(here, d.center, d.radius);
+/// G arrived at a scan pose, at a look aside, or back from one.
+fn grasp_arrived(world: &mut World) {
+    let aside = world.resource::<ScanPlan>().grasp.aside.clone();
+    let phase = match aside {
+        None => {
+            let (node, shot, uncertified) = grasp_looks(world, Provenance::Scan);
+            let node_joints = arm(world, ArmRole::Grasp).q.clone();
+            let mut looks = Vec::new();
+            for target in uncertified {
+                if world.resource::<ScanPlan>().grasp.vantaged.iter().any(|v| v.distance(target) < VANTAGE_SAME_APPLE_M) {
+                    continue;
+                }
+                world.resource_mut::<ScanPlan>().grasp.vantaged.push(target);
+                looks.extend(vantage_joints(world, &shot, target));
             }
+            // Taken in the order found.
+            looks.reverse();
+            let scan = &mut world.resource_mut::<ScanPlan>().grasp;
+            scan.looks = looks;
+            scan.last_shot = Some(shot);
+            scan.aside = Some(Aside { node, node_joints, phase: AsidePhase::AtNode });
+            return;
         }
-        ArmRole::Search => {
-            for d in shot.detections.iter().filter(|d| in_reach(d.center, d.radius)) {
-                harvester.graph.search_sees_apple(d.center, d.radius);
-            }
+        Some(Aside { phase: AsidePhase::Away, node_joints, .. }) => {
+            let q = arm(world, ArmRole::Grasp).q.clone();
+            grasp_looks(world, Provenance::Travelled { joints: vec![node_joints, q] });
+            AsidePhase::ReturnPending
         }
+        Some(Aside { phase: AsidePhase::Returning, node, .. }) => {
+            // Back at the scan node, by the travelled edge's way back.
+            world.resource_mut::<Harvester>().grasp_node = Some(node);
+            AsidePhase::AtNode
+        }
+        Some(Aside { phase, .. }) => phase,
+    };
+    if let Some(a) = world.resource_mut::<ScanPlan>().grasp.aside.as_mut() {
+        a.phase = phase;
     }
 }
 
-/// G is at a novel position: a green node joined to where it was.
-pub(super) fn record_grasp_position(harvester: &mut Harvester, tcp: glam::DVec3, q: Vec<f64>) -> petgraph::graph::NodeIndex {
-    let from = harvester.grasp_node;
-    let here = harvester.graph.add_grasp_position(tcp, q, from);
-    harvester.grasp_node = Some(here);
-    here
+/// Starts G's next move aside from its scan node, if any: turning back after a look, or the next
+/// look. Returns whether a move started.
+fn grasp_aside(world: &mut World) -> bool {
+    let mut plan = world.resource_mut::<ScanPlan>();
+    let scan = &mut plan.grasp;
+    let Some(aside) = scan.aside.as_mut() else { return false };
+    let (target, activity) = match aside.phase {
+        AsidePhase::ReturnPending => {
+            aside.phase = AsidePhase::Returning;
+            (aside.node_joints.clone(), GraspActivity::Travelled)
+        }
+        AsidePhase::AtNode => match scan.looks.pop() {
+            Some(q) => {
+                aside.phase = AsidePhase::Away;
+                (q, GraspActivity::Vantage)
+            }
+            None => {
+                scan.aside = None;
+                return false;
+            }
+        },
+        AsidePhase::Away | AsidePhase::Returning => return false,
+    };
+    scan.moving = true;
+    let _ = arm(world, ArmRole::Grasp).move_joints(&target);
+    *world.resource_mut::<GraspActivity>() = activity;
+    true
 }

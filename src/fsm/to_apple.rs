@@ -1,67 +1,46 @@
-//! TOAPPLE: G moves along the planned path's position nodes until it reaches the parent node of
-//! the target apple (the position it saw the apple from).
+//! TOAPPLE: G travels the planned path's connectivity edges, each exactly as its evidence says,
+//! to the parent node of the target apple (the position it saw the apple from).
 
 use bevy::prelude::*;
-use glam::DAffine3;
 
-use super::{HarvestState, Harvester, arm, go, on_enter_record};
-use crate::app::SimSystems;
-use crate::graph::NodeKind;
-use crate::motion::MoveStatus;
-use crate::scene::ArmRole;
+use super::moves::{Drive, GraspMoves, drive, queue_path};
+use super::{HarvestState, Harvester, go, on_enter_record};
+use crate::graph::{NodeKind, NodeOutcome};
+use crate::sim::{Event, Graph, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::ToApple);
-    app.init_resource::<Progress>()
-        .add_systems(OnEnter(HarvestState::ToApple), |mut p: ResMut<Progress>| *p = Progress { next: 1, moving: false })
+    app.add_systems(OnEnter(HarvestState::ToApple), start)
         .add_systems(FixedUpdate, follow_path.in_set(SimSystems::Decide).run_if(in_state(HarvestState::ToApple)));
 }
 
-/// The index in the path of the node G goes to next.
-#[derive(Resource, Debug, Default)]
-struct Progress {
-    next: usize,
-    moving: bool,
+fn start(world: &mut World) {
+    let path = world.resource::<Harvester>().path.clone().expect("PLAN found a path");
+    // The last node is the apple; the one before it is its parent, where REACHGRAB starts.
+    queue_path(world, &path.nodes[..path.nodes.len() - 1]);
 }
 
 fn follow_path(world: &mut World) {
-    let status = arm(world, ArmRole::Grasp).status().clone();
-    if status == MoveStatus::Moving {
-        return;
-    }
-    let harvester = world.resource::<Harvester>();
-    let path = harvester.path.clone().expect("PLAN found a path");
-    let target = harvester.target.expect("PLAN chose a target");
-    let progress = world.resource::<Progress>();
-    let (next, was_moving) = (progress.next, progress.moving);
-    if was_moving {
-        if let MoveStatus::Failed(_) = status {
-            // G cannot get there: give the apple up like one that is not where expected.
-            world.resource_mut::<Harvester>().graph.apple_gone(target);
+    let path = world.resource::<Harvester>().path.clone().expect("PLAN found a path");
+    match drive(world) {
+        Drive::Busy => {}
+        Drive::Done => {
+            let parent = path.parent();
+            let joints = match &world.resource::<Graph>().node(parent).kind {
+                NodeKind::Position { joints: Some(q) } => q.clone(),
+                _ => unreachable!("travel arcs leave position nodes G stood at"),
+            };
+            world.resource_mut::<GraspMoves>().at_node(joints);
+            world.resource_mut::<Harvester>().grasp_node = Some(parent);
+            go(world, HarvestState::ReachGrab);
+        }
+        Drive::Failed(e) => {
+            // A recorded edge that cannot be replayed: G stops where it is and gives the apple up.
+            let target = path.target();
+            let outcome = NodeOutcome::Unreachable { reason: format!("the way to it failed: {e}") };
+            world.resource_mut::<Graph>().finish_apple(target, outcome.clone());
+            super::log(world, Event::Outcome { node: target.index(), outcome });
             go(world, HarvestState::Continue);
-            return;
         }
-        world.resource_mut::<Harvester>().grasp_node = Some(path.nodes[next - 1]);
-    }
-    // The last node is the apple; the one before it is its parent, where REACHGRAB starts.
-    if next + 1 >= path.nodes.len() {
-        go(world, HarvestState::ReachGrab);
-        return;
-    }
-    let node = world.resource::<Harvester>().graph.node(path.nodes[next]).clone();
-    let mut g = arm(world, ArmRole::Grasp);
-    let started = match node.kind {
-        NodeKind::Position { joints: Some(q) } => g.move_joints(&q),
-        _ => {
-            let pose = DAffine3 { translation: node.position, ..g.world_from_tcp };
-            g.move_joints_to_tcp(pose)
-        }
-    };
-    let mut progress = world.resource_mut::<Progress>();
-    progress.next += 1;
-    progress.moving = started.is_ok();
-    if started.is_err() {
-        world.resource_mut::<Harvester>().graph.apple_gone(target);
-        go(world, HarvestState::Continue);
     }
 }

@@ -4,9 +4,9 @@
 //! apple G saw from there), weighted by Euclidean distance. G moves only within C, the connected
 //! sub-graph holding its current node. Pure: no Bevy; depends on nothing of ours.
 
-use std::collections::HashSet;
+use std::collections::BTreeSet;
 
-use glam::DVec3;
+use glam::{DAffine3, DMat3, DVec3};
 use petgraph::algo::astar;
 use petgraph::graph::{DiGraph, NodeIndex};
 use petgraph::visit::{Bfs, EdgeFiltered, EdgeRef};
@@ -26,8 +26,42 @@ pub enum AppleNode {
 pub enum NodeKind {
     Apple { colour: AppleNode, radius: f64, observations: u32 },
     /// A green node: a position G's end effector was in (with the joints that put it there), or a
-    /// former apple position, reusable for planning.
+    /// former apple position.
     Position { joints: Option<Vec<f64>> },
+}
+
+/// What became of an apple node, as the planner knows it (never from the ground truth).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum NodeOutcome {
+    /// G carried it over the bin and let it go.
+    Released,
+    /// G looked where it should be and did not find it.
+    Gone,
+    /// No IK solution reaches it along its approach.
+    Unreachable { reason: String },
+    /// No image showed a clear corridor to it (or the last one no longer did).
+    NoCertifiedApproach { reason: String },
+    /// The gripper closed on nothing this many times.
+    GraspMissed { attempts: u32 },
+}
+
+/// The apple side of a node's history: kept when the node turns green, for the reports.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct AppleRecord {
+    /// G saw it (it was red at some time).
+    pub ever_red: bool,
+    /// S found it before G did (it was blue at some time).
+    pub ever_blue: bool,
+    /// A certified approach to it was known at some time (it was in C, if G's node was).
+    pub certified: bool,
+    /// Grasps tried.
+    pub attempts: u32,
+    /// Set once the apple is done with: no longer a target.
+    pub outcome: Option<NodeOutcome>,
+    /// Why G has no usable approach to it (`Unreachable` or `NoCertifiedApproach`), while it
+    /// has none.
+    pub blocked: Option<NodeOutcome>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -35,27 +69,100 @@ pub struct Node {
     /// Location in the world: an apple's centre, or G's TCP.
     pub position: DVec3,
     pub kind: NodeKind,
-    /// Whether it was ever red (seen by G), for the reports.
-    pub seen_by_grasp: bool,
+    /// For nodes that are or were apples.
+    pub apple: Option<AppleRecord>,
+}
+
+/// Whose image certified a corridor, from where and when.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Certificate {
+    /// `grasp` or `search`.
+    pub camera: String,
+    /// The camera's frame number.
+    pub frame: u64,
+    /// The fixed tick the image was taken at.
+    pub tick: u64,
+    /// The camera pose (world from optical frame).
+    pub world_from_camera: DAffine3,
+}
+
+/// A straight TCP segment with one fixed orientation, whose corridor passed the free-space
+/// check in one image, with the joints at its ends.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Corridor {
+    pub rotation: DMat3,
+    pub start: DVec3,
+    pub end: DVec3,
+    pub start_joints: Vec<f64>,
+    pub end_joints: Vec<f64>,
+    pub certificate: Certificate,
+}
+
+impl Corridor {
+    pub fn pose(&self, at: DVec3) -> DAffine3 {
+        DAffine3::from_mat3_translation(self.rotation, at)
+    }
+
+    fn reversed(&self) -> Self {
+        Self { start: self.end, end: self.start, start_joints: self.end_joints.clone(), end_joints: self.start_joints.clone(), ..self.clone() }
+    }
+}
+
+/// Why G may travel a connectivity edge: the evidence for the claim, and how to travel it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "provenance", rename_all = "snake_case")]
+pub enum Provenance {
+    /// A move of the predetermined scan: a joint move between the two nodes' joints.
+    Scan,
+    /// A motion G made, replayed as it was: joint moves through these joint states, in order.
+    Travelled { joints: Vec<Vec<f64>> },
+    /// A straight TCP move whose corridor an image showed free.
+    Certified { corridor: Corridor },
+}
+
+impl Provenance {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Provenance::Scan => "scan",
+            Provenance::Travelled { .. } => "travelled",
+            Provenance::Certified { .. } => "certified",
+        }
+    }
+
+    /// The same evidence for travelling the other way.
+    fn reversed(&self) -> Self {
+        match self {
+            Provenance::Scan => Provenance::Scan,
+            Provenance::Travelled { joints } => Provenance::Travelled { joints: joints.iter().rev().cloned().collect() },
+            Provenance::Certified { corridor } => Provenance::Certified { corridor: corridor.reversed() },
+        }
+    }
 }
 
 /// The two kinds of edge, as in the paper's Fig. 2.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum EdgeKind {
-    /// Between positions G traversed (drawn green).
-    Connectivity,
-    /// From G's position to an apple it saw from there (drawn red).
-    Visibility,
+    /// Between positions G can travel between (drawn green), with the evidence.
+    Connectivity(Provenance),
+    /// From G's position to an apple it saw from there (drawn red); usable for travel only with
+    /// an approach corridor certified in the image that saw it.
+    Visibility { approach: Option<Corridor> },
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Edge {
     pub kind: EdgeKind,
     /// Euclidean distance between the nodes, metres.
     pub weight: f64,
 }
 
-/// A path found by [`HarvestGraph::plan`]: the nodes from G's node to the apple, and its length.
+impl Edge {
+    pub fn is_connectivity(&self) -> bool {
+        matches!(self.kind, EdgeKind::Connectivity(_))
+    }
+}
+
+/// A path found by [`HarvestGraph::plan`]: the nodes from G's node to the goal, and its length.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Path {
     pub nodes: Vec<NodeIndex>,
@@ -73,8 +180,9 @@ impl Path {
     }
 }
 
-/// The graph. Each undirected edge is stored as two arcs, so that paths can be kept from passing
-/// *through* apple nodes (an apple is a goal, not a way-point).
+/// The graph. Each undirected edge is stored as two arcs, each carrying the evidence for its own
+/// direction, so that paths can be kept from passing *through* apple nodes (an apple is a goal,
+/// not a way-point).
 #[derive(Clone, Debug, Default)]
 pub struct HarvestGraph {
     graph: DiGraph<Node, Edge>,
@@ -89,31 +197,50 @@ impl HarvestGraph {
         self.graph.node_indices().map(|n| (n, &self.graph[n]))
     }
 
-    /// Each undirected edge once: (a, b, edge) with a < b.
-    pub fn edges(&self) -> impl Iterator<Item = (NodeIndex, NodeIndex, Edge)> + '_ {
-        self.graph.edge_references().filter(|e| e.source() < e.target()).map(|e| (e.source(), e.target(), *e.weight()))
+    /// Each undirected edge once: (a, b, edge) with a < b, the edge as travelled from a to b.
+    pub fn edges(&self) -> impl Iterator<Item = (NodeIndex, NodeIndex, &Edge)> + '_ {
+        self.graph.edge_references().filter(|e| e.source() < e.target()).map(|e| (e.source(), e.target(), e.weight()))
+    }
+
+    /// The arc from `a` to `b`, with the evidence for travelling it that way.
+    pub fn edge(&self, a: NodeIndex, b: NodeIndex) -> Option<&Edge> {
+        self.graph.find_edge(a, b).map(|e| &self.graph[e])
     }
 
     pub fn node_count(&self) -> usize {
         self.graph.node_count()
     }
 
-    fn connect(&mut self, a: NodeIndex, b: NodeIndex, kind: EdgeKind) {
-        if a == b || self.graph.find_edge(a, b).is_some() {
+    /// Adds or replaces the edge between `a` and `b`; `kind` is the evidence from `a` to `b`.
+    fn set_edge(&mut self, a: NodeIndex, b: NodeIndex, kind: EdgeKind, back: EdgeKind) {
+        if a == b {
             return;
         }
         let weight = self.graph[a].position.distance(self.graph[b].position);
-        self.graph.add_edge(a, b, Edge { kind, weight });
-        self.graph.add_edge(b, a, Edge { kind, weight });
+        for (from, to, kind) in [(a, b, kind), (b, a, back)] {
+            match self.graph.find_edge(from, to) {
+                Some(e) => self.graph[e] = Edge { kind, weight },
+                None => {
+                    self.graph.add_edge(from, to, Edge { kind, weight });
+                }
+            }
+        }
     }
 
-    /// G moved to a novel position: a new green node, joined to where G came from.
-    pub fn add_grasp_position(&mut self, position: DVec3, joints: Vec<f64>, from: Option<NodeIndex>) -> NodeIndex {
-        let n = self.graph.add_node(Node { position, kind: NodeKind::Position { joints: Some(joints) }, seen_by_grasp: true });
-        if let Some(from) = from {
-            self.connect(from, n, EdgeKind::Connectivity);
+    /// A new green node where G's end effector is (with its joints), or can go.
+    pub fn add_position(&mut self, position: DVec3, joints: Option<Vec<f64>>) -> NodeIndex {
+        self.graph.add_node(Node { position, kind: NodeKind::Position { joints }, apple: None })
+    }
+
+    /// A connectivity edge between two position nodes, with the evidence for travelling it from
+    /// `a` to `b` (the way back is derived). An edge already there keeps its evidence unless the
+    /// new one is a certified corridor, which replaces what there was.
+    pub fn connect_positions(&mut self, a: NodeIndex, b: NodeIndex, provenance: Provenance) {
+        let known = self.edge(a, b).is_some_and(|e| e.is_connectivity());
+        if !known || matches!(provenance, Provenance::Certified { .. }) {
+            let back = provenance.reversed();
+            self.set_edge(a, b, EdgeKind::Connectivity(provenance), EdgeKind::Connectivity(back));
         }
-        n
     }
 
     /// The apple node an observation at `center` belongs to: the nearest within 1.5 radii. This is
@@ -131,16 +258,13 @@ impl HarvestGraph {
             .map(|(n, _, _)| n)
     }
 
-    fn update_apple(&mut self, n: NodeIndex, center: DVec3, radius: f64, colour: Option<AppleNode>) {
+    fn update_apple(&mut self, n: NodeIndex, center: DVec3, radius: f64) {
         let node = &mut self.graph[n];
-        if let NodeKind::Apple { colour: c, radius: r, observations } = &mut node.kind {
+        if let NodeKind::Apple { radius: r, observations, .. } = &mut node.kind {
             let k = *observations as f64;
             node.position = (node.position * k + center) / (k + 1.0);
             *r = (*r * k + radius) / (k + 1.0);
             *observations += 1;
-            if let Some(colour) = colour {
-                *c = colour;
-            }
         }
         // The node moved: its edges keep Euclidean weights.
         let position = self.graph[n].position;
@@ -154,22 +278,33 @@ impl HarvestGraph {
         }
     }
 
-    /// G sees an apple from its node `from`: a new red node, or the known apple node recoloured
-    /// red; either way a visibility edge from `from`.
-    pub fn grasp_sees_apple(&mut self, from: NodeIndex, center: DVec3, radius: f64) -> NodeIndex {
+    fn new_apple(&mut self, center: DVec3, radius: f64, colour: AppleNode) -> NodeIndex {
+        let record = AppleRecord { ever_red: colour == AppleNode::Red, ever_blue: colour == AppleNode::Blue, ..Default::default() };
+        self.graph.add_node(Node { position: center, kind: NodeKind::Apple { colour, radius, observations: 1 }, apple: Some(record) })
+    }
+
+    /// G sees an apple from its node `from`: a new red node, or the known apple node turned red;
+    /// either way a visibility edge from `from`, with the approach corridor the image certified
+    /// (a new certificate replaces an old one; `None` keeps what the edge had).
+    pub fn grasp_sees_apple(&mut self, from: NodeIndex, center: DVec3, radius: f64, approach: Option<Corridor>) -> NodeIndex {
         let n = match self.find_apple(center, radius) {
             Some(n) => {
-                self.update_apple(n, center, radius, Some(AppleNode::Red));
+                self.update_apple(n, center, radius);
+                self.promote_to_red(n);
                 n
             }
-            None => self.graph.add_node(Node {
-                position: center,
-                kind: NodeKind::Apple { colour: AppleNode::Red, radius, observations: 1 },
-                seen_by_grasp: true,
-            }),
+            None => self.new_apple(center, radius, AppleNode::Red),
         };
-        self.graph[n].seen_by_grasp = true;
-        self.connect(from, n, EdgeKind::Visibility);
+        let approach = approach.or_else(|| match self.edge(from, n).map(|e| &e.kind) {
+            Some(EdgeKind::Visibility { approach }) => approach.clone(),
+            _ => None,
+        });
+        if approach.is_some()
+            && let Some(record) = self.graph[n].apple.as_mut()
+        {
+            record.certified = true;
+        }
+        self.set_edge(from, n, EdgeKind::Visibility { approach }, EdgeKind::Visibility { approach: None });
         n
     }
 
@@ -178,21 +313,54 @@ impl HarvestGraph {
     pub fn search_sees_apple(&mut self, center: DVec3, radius: f64) -> NodeIndex {
         match self.find_apple(center, radius) {
             Some(n) => {
-                self.update_apple(n, center, radius, None);
+                self.update_apple(n, center, radius);
                 n
             }
-            None => self.graph.add_node(Node {
-                position: center,
-                kind: NodeKind::Apple { colour: AppleNode::Blue, radius, observations: 1 },
-                seen_by_grasp: false,
-            }),
+            None => self.new_apple(center, radius, AppleNode::Blue),
         }
     }
 
-    /// G did not find the apple where it expected it (or picked it): the node turns green, a
-    /// position reusable for planning.
-    pub fn apple_gone(&mut self, n: NodeIndex) {
-        self.graph[n].kind = NodeKind::Position { joints: None };
+    /// An apple node turns red (G saw it, or a path to it was found).
+    pub fn promote_to_red(&mut self, n: NodeIndex) {
+        let node = &mut self.graph[n];
+        if let NodeKind::Apple { colour, .. } = &mut node.kind {
+            *colour = AppleNode::Red;
+            if let Some(record) = &mut node.apple {
+                record.ever_red = true;
+            }
+        }
+    }
+
+    /// The apple is done with. Released or gone, it turns green (a former apple position, kept
+    /// for the record); otherwise it stays red (it still hangs there) but is no longer a target.
+    pub fn finish_apple(&mut self, n: NodeIndex, outcome: NodeOutcome) {
+        let node = &mut self.graph[n];
+        let Some(record) = &mut node.apple else { return };
+        if record.outcome.is_some() {
+            return;
+        }
+        if matches!(outcome, NodeOutcome::Released | NodeOutcome::Gone) {
+            node.kind = NodeKind::Position { joints: None };
+        }
+        record.outcome = Some(outcome);
+    }
+
+    /// The approach from `from` to `apple` failed when G tried it: the visibility edge keeps no
+    /// corridor, and the apple remembers why.
+    pub fn revoke_approach(&mut self, from: NodeIndex, apple: NodeIndex, why: NodeOutcome) {
+        if let Some(e) = self.graph.find_edge(from, apple)
+            && let EdgeKind::Visibility { approach } = &mut self.graph[e].kind
+        {
+            *approach = None;
+        }
+        if let Some(record) = self.graph[apple].apple.as_mut() {
+            record.blocked = Some(why);
+        }
+    }
+
+    /// Mutable access to an apple node's record (attempts, why it has no approach).
+    pub fn apple_record_mut(&mut self, n: NodeIndex) -> Option<&mut AppleRecord> {
+        self.graph[n].apple.as_mut()
     }
 
     pub fn apple_colour(&self, n: NodeIndex) -> Option<AppleNode> {
@@ -202,33 +370,51 @@ impl HarvestGraph {
         }
     }
 
-    /// Apple nodes of a colour.
+    /// Whether an apple node is still to be picked: an apple with no outcome yet.
+    pub fn is_pending(&self, n: NodeIndex) -> bool {
+        self.apple_colour(n).is_some() && self.graph[n].apple.as_ref().is_some_and(|r| r.outcome.is_none())
+    }
+
+    /// Pending apple nodes of a colour.
     pub fn apples(&self, colour: AppleNode) -> Vec<NodeIndex> {
-        self.graph.node_indices().filter(|&n| self.apple_colour(n) == Some(colour)).collect()
+        self.graph.node_indices().filter(|&n| self.apple_colour(n) == Some(colour) && self.is_pending(n)).collect()
     }
 
-    /// Whether G may travel along an arc: only arcs leaving a position node (apples are goals,
-    /// never way-points).
-    fn is_travel_arc(&self, source: NodeIndex) -> bool {
+    /// Whether G may travel along an arc: connectivity arcs between positions, and visibility
+    /// arcs from a position with a certified approach (apples are goals, never way-points).
+    fn is_travel_arc(&self, source: NodeIndex, edge: &Edge) -> bool {
         matches!(self.graph[source].kind, NodeKind::Position { .. })
+            && match &edge.kind {
+                EdgeKind::Connectivity(_) => true,
+                EdgeKind::Visibility { approach } => approach.is_some(),
+            }
     }
 
-    /// C: the nodes reachable from G's node `from`.
-    pub fn connected_subgraph(&self, from: NodeIndex) -> HashSet<NodeIndex> {
-        let arcs = EdgeFiltered::from_fn(&self.graph, |e| self.is_travel_arc(e.source()));
+    /// C: the nodes G can travel to from its node `from`, in index order.
+    pub fn connected_subgraph(&self, from: NodeIndex) -> BTreeSet<NodeIndex> {
+        let arcs = EdgeFiltered::from_fn(&self.graph, |e| self.is_travel_arc(e.source(), e.weight()));
         let mut bfs = Bfs::new(&arcs, from);
-        let mut c = HashSet::new();
+        let mut c = BTreeSet::new();
         while let Some(n) = bfs.next(&arcs) {
             c.insert(n);
         }
         c
     }
 
-    /// PLAN: the shortest path within C from `from` to the nearest red apple (Dijkstra: A* with
-    /// a zero heuristic, stopping at the first red apple settled), or `None` when C holds none.
+    /// PLAN: the shortest path within C from `from` to the nearest pending red apple (Dijkstra:
+    /// A* with a zero heuristic, stopping at the first one settled), or `None` when C holds none.
     pub fn plan(&self, from: NodeIndex) -> Option<Path> {
-        let arcs = EdgeFiltered::from_fn(&self.graph, |e| self.is_travel_arc(e.source()));
-        let (cost, nodes) = astar(&arcs, from, |n| self.apple_colour(n) == Some(AppleNode::Red), |e| e.weight().weight, |_| 0.0)?;
+        self.shortest_path(from, |n| self.apple_colour(n) == Some(AppleNode::Red) && self.is_pending(n))
+    }
+
+    /// The shortest path within C from `from` to `goal`.
+    pub fn plan_to(&self, from: NodeIndex, goal: NodeIndex) -> Option<Path> {
+        self.shortest_path(from, |n| n == goal)
+    }
+
+    fn shortest_path(&self, from: NodeIndex, is_goal: impl Fn(NodeIndex) -> bool) -> Option<Path> {
+        let arcs = EdgeFiltered::from_fn(&self.graph, |e| self.is_travel_arc(e.source(), e.weight()));
+        let (cost, nodes) = astar(&arcs, from, is_goal, |e| e.weight().weight, |_| 0.0)?;
         Some(Path { nodes, cost })
     }
 }
@@ -243,58 +429,123 @@ mod tests {
         DVec3::new(x, y, 0.0)
     }
 
+    /// A stand-in certified corridor (its geometry does not matter to the graph).
+    fn corridor() -> Option<Corridor> {
+        let certificate = Certificate { camera: "grasp".into(), frame: 1, tick: 0, world_from_camera: DAffine3::IDENTITY };
+        Some(Corridor { rotation: DMat3::IDENTITY, start: DVec3::ZERO, end: DVec3::X, start_joints: vec![0.0], end_joints: vec![1.0], certificate })
+    }
+
+    /// A position node joined to `from` by a scan edge.
+    fn scan_node(g: &mut HarvestGraph, at: DVec3, from: Option<NodeIndex>) -> NodeIndex {
+        let n = g.add_position(at, Some(vec![0.0; 6]));
+        if let Some(from) = from {
+            g.connect_positions(from, n, Provenance::Scan);
+        }
+        n
+    }
+
     #[test]
     fn grasp_and_search_follow_the_papers_rules() {
         let mut g = HarvestGraph::default();
-        let a = g.add_grasp_position(p(0.0, 0.0), vec![0.0; 6], None);
-        let b = g.add_grasp_position(p(1.0, 0.0), vec![0.0; 6], Some(a));
-        let apple = g.grasp_sees_apple(b, p(1.0, 1.0), 0.04);
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let b = scan_node(&mut g, p(1.0, 0.0), Some(a));
+        let apple = g.grasp_sees_apple(b, p(1.0, 1.0), 0.04, corridor());
         assert_eq!(g.apple_colour(apple), Some(AppleNode::Red));
         // Seen again from elsewhere: same node, another visibility edge.
-        assert_eq!(g.grasp_sees_apple(a, p(1.01, 1.0), 0.04), apple);
+        assert_eq!(g.grasp_sees_apple(a, p(1.01, 1.0), 0.04, None), apple);
         let blue = g.search_sees_apple(p(3.0, 3.0), 0.04);
         assert_eq!(g.apple_colour(blue), Some(AppleNode::Blue));
         // S seeing a red apple leaves it red; G seeing a blue one turns it red.
         g.search_sees_apple(p(1.0, 1.0), 0.04);
         assert_eq!(g.apple_colour(apple), Some(AppleNode::Red));
         assert!(!g.connected_subgraph(a).contains(&blue));
-        g.grasp_sees_apple(b, p(3.0, 3.0), 0.04);
+        // Seen by G without a certified approach: red, but not in C.
+        g.grasp_sees_apple(b, p(3.0, 3.0), 0.04, None);
         assert_eq!(g.apple_colour(blue), Some(AppleNode::Red));
+        assert!(!g.connected_subgraph(a).contains(&blue));
+        let record = g.node(blue).apple.clone().unwrap();
+        assert!(record.ever_blue && record.ever_red);
+        // A certificate from another image joins it to C.
+        g.grasp_sees_apple(a, p(3.0, 3.0), 0.04, corridor());
         assert!(g.connected_subgraph(a).contains(&blue));
-        let kinds: Vec<EdgeKind> = g.edges().map(|e| e.2.kind).collect();
-        assert_eq!(kinds.iter().filter(|k| **k == EdgeKind::Connectivity).count(), 1);
-        assert_eq!(kinds.iter().filter(|k| **k == EdgeKind::Visibility).count(), 3);
-        g.apple_gone(apple);
+        let connectivity = g.edges().filter(|e| e.2.is_connectivity()).count();
+        assert_eq!(connectivity, 1);
+        assert_eq!(g.edges().count() - connectivity, 4);
+        g.finish_apple(apple, NodeOutcome::Gone);
         assert_eq!(g.apple_colour(apple), None);
+        assert_eq!(g.node(apple).apple.as_ref().unwrap().outcome, Some(NodeOutcome::Gone));
+        // An outcome once set stays.
+        g.finish_apple(apple, NodeOutcome::Released);
+        assert_eq!(g.node(apple).apple.as_ref().unwrap().outcome, Some(NodeOutcome::Gone));
+    }
+
+    #[test]
+    fn a_revoked_approach_leaves_c_and_a_missed_apple_stays_red() {
+        let mut g = HarvestGraph::default();
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let apple = g.grasp_sees_apple(a, p(0.0, 1.0), 0.04, corridor());
+        assert_eq!(g.plan(a).unwrap().target(), apple);
+        g.revoke_approach(a, apple, NodeOutcome::NoCertifiedApproach { reason: "blocked".into() });
+        assert_eq!(g.plan(a), None);
+        assert_eq!(g.apple_colour(apple), Some(AppleNode::Red));
+        assert!(g.node(apple).apple.as_ref().unwrap().blocked.is_some());
+        g.grasp_sees_apple(a, p(0.0, 1.0), 0.04, corridor());
+        g.apple_record_mut(apple).unwrap().attempts += 1;
+        g.finish_apple(apple, NodeOutcome::GraspMissed { attempts: 1 });
+        assert_eq!(g.apple_colour(apple), Some(AppleNode::Red), "it still hangs there");
+        assert!(!g.is_pending(apple));
+        assert_eq!(g.plan(a), None, "a finished apple is no target");
+    }
+
+    #[test]
+    fn travelled_evidence_reverses_for_the_way_back_and_c_is_ordered() {
+        let mut g = HarvestGraph::default();
+        let a = g.add_position(p(0.0, 0.0), Some(vec![0.0]));
+        let b = g.add_position(p(1.0, 0.0), Some(vec![2.0]));
+        let path = vec![vec![0.0], vec![1.0], vec![2.0]];
+        g.connect_positions(a, b, Provenance::Travelled { joints: path.clone() });
+        let back = match &g.edge(b, a).unwrap().kind {
+            EdgeKind::Connectivity(Provenance::Travelled { joints }) => joints.clone(),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(back, path.into_iter().rev().collect::<Vec<_>>());
+        // A later scan claim does not overwrite the travelled one; a certified one does.
+        g.connect_positions(a, b, Provenance::Scan);
+        assert_eq!(g.edge(a, b).unwrap().kind, EdgeKind::Connectivity(Provenance::Travelled { joints: vec![vec![0.0], vec![1.0], vec![2.0]] }));
+        g.connect_positions(a, b, Provenance::Certified { corridor: corridor().unwrap() });
+        assert!(matches!(&g.edge(b, a).unwrap().kind, EdgeKind::Connectivity(Provenance::Certified { corridor }) if corridor.start == DVec3::X));
+        let c = scan_node(&mut g, p(2.0, 0.0), Some(b));
+        assert_eq!(g.connected_subgraph(c).into_iter().collect::<Vec<_>>(), vec![a, b, c]);
+        assert_eq!(g.plan_to(a, c).unwrap().nodes, vec![a, b, c]);
     }
 
     #[test]
     fn plan_goes_to_the_nearest_red_apple_in_c() {
         let mut g = HarvestGraph::default();
-        let a = g.add_grasp_position(p(0.0, 0.0), vec![], None);
-        let b = g.add_grasp_position(p(1.0, 0.0), vec![], Some(a));
-        let c = g.add_grasp_position(p(2.0, 0.0), vec![], Some(b));
-        let far = g.grasp_sees_apple(c, p(2.0, 0.5), 0.04);
-        let near = g.grasp_sees_apple(a, p(0.0, 3.0), 0.04);
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let b = scan_node(&mut g, p(1.0, 0.0), Some(a));
+        let c = scan_node(&mut g, p(2.0, 0.0), Some(b));
+        let far = g.grasp_sees_apple(c, p(2.0, 0.5), 0.04, corridor());
+        let near = g.grasp_sees_apple(a, p(0.0, 3.0), 0.04, corridor());
         // Through b, c: 2.5; straight from a: 3.0.
         let path = g.plan(a).unwrap();
         assert_eq!(path.nodes, vec![a, b, c, far]);
         assert!((path.cost - 2.5).abs() < 1e-12);
         assert_eq!(path.parent(), c);
-        g.apple_gone(far);
+        g.finish_apple(far, NodeOutcome::Released);
         assert_eq!(g.plan(a).unwrap().target(), near);
-        g.apple_gone(near);
+        g.finish_apple(near, NodeOutcome::Gone);
         assert_eq!(g.plan(a), None);
     }
 
     #[test]
     fn paths_never_pass_through_an_apple() {
         let mut g = HarvestGraph::default();
-        let a = g.add_grasp_position(p(0.0, 0.0), vec![], None);
-        let b = g.add_grasp_position(p(5.0, 0.0), vec![], None);
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let b = scan_node(&mut g, p(5.0, 0.0), None);
         // The only link between a and b is a red apple both saw: b is not in C.
-        let apple = g.grasp_sees_apple(a, p(2.5, 0.1), 0.04);
-        g.grasp_sees_apple(b, p(2.5, 0.1), 0.04);
+        let apple = g.grasp_sees_apple(a, p(2.5, 0.1), 0.04, corridor());
+        g.grasp_sees_apple(b, p(2.5, 0.1), 0.04, corridor());
         assert!(g.connected_subgraph(a).contains(&apple));
         assert!(!g.connected_subgraph(a).contains(&b));
     }
@@ -307,7 +558,7 @@ mod tests {
             d[i][i] = 0.0;
         }
         for e in g.graph.edge_references() {
-            if matches!(g.graph[e.source()].kind, NodeKind::Position { .. }) {
+            if g.is_travel_arc(e.source(), e.weight()) {
                 let (s, t) = (e.source().index(), e.target().index());
                 d[s][t] = d[s][t].min(e.weight().weight);
             }
@@ -331,17 +582,18 @@ mod tests {
         for _ in 0..300 {
             let mut g = HarvestGraph::default();
             let positions: Vec<NodeIndex> = (0..rng.random_range(2..12))
-                .map(|_| g.add_grasp_position(p(rng.random_range(0.0..3.0), rng.random_range(0.0..3.0)), vec![], None))
+                .map(|_| scan_node(&mut g, p(rng.random_range(0.0..3.0), rng.random_range(0.0..3.0)), None))
                 .collect();
             for _ in 0..rng.random_range(0..20) {
                 let (a, b) = (positions[rng.random_range(0..positions.len())], positions[rng.random_range(0..positions.len())]);
-                g.connect(a, b, EdgeKind::Connectivity);
+                g.connect_positions(a, b, Provenance::Scan);
             }
             for _ in 0..rng.random_range(0..6) {
                 let at = positions[rng.random_range(0..positions.len())];
                 let center = p(rng.random_range(0.0..3.0), rng.random_range(0.0..3.0));
                 if rng.random_bool(0.7) {
-                    g.grasp_sees_apple(at, center, 0.04);
+                    let approach = if rng.random_bool(0.7) { corridor() } else { None };
+                    g.grasp_sees_apple(at, center, 0.04, approach);
                 } else {
                     g.search_sees_apple(center, 0.04);
                 }

@@ -56,6 +56,10 @@ pub struct RunReport {
     pub path_length_m: Option<f64>,
     /// Ground-truth contacts of G's links with branches.
     pub collisions: Option<u32>,
+    /// G's contacts (ground truth), broken down.
+    pub contacts: ContactCounts,
+    /// Red apple nodes that had a certified approach (were in C) at some time.
+    pub apples_red_in_c: usize,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// Simulated seconds spent in each harvest state.
@@ -66,6 +70,61 @@ pub struct RunReport {
     pub ticks: u64,
     /// Per apple, in scene order: ground truth and what became of it.
     pub apples: Vec<AppleOutcome>,
+    /// Apple nodes that match no real apple (false detections), with what became of them.
+    pub unmatched_nodes: Vec<NodeReport>,
+}
+
+/// Contacts that began, counted by G's link, by what it touched (`wood`, `leaf`, `apple`, `bin`,
+/// `ground`, `other_arm`), and by what G was doing (the edge kind it travelled, or `reach`,
+/// `grasp`, `drop`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ContactCounts {
+    pub total: u32,
+    pub by_link: BTreeMap<String, u32>,
+    pub by_touched: BTreeMap<String, u32>,
+    pub by_activity: BTreeMap<String, u32>,
+    /// Contacts with wood, by activity.
+    pub wood_by_activity: BTreeMap<String, u32>,
+}
+
+impl ContactCounts {
+    pub fn add(&mut self, link: &str, touched: &str, activity: &str) {
+        self.total += 1;
+        *self.by_link.entry(link.to_owned()).or_default() += 1;
+        *self.by_touched.entry(touched.to_owned()).or_default() += 1;
+        *self.by_activity.entry(activity.to_owned()).or_default() += 1;
+        if touched == "wood" {
+            *self.wood_by_activity.entry(activity.to_owned()).or_default() += 1;
+        }
+    }
+}
+
+/// What became of an apple: `picked`, `gone` (G re-detected it absent), `unreachable`,
+/// `no_certified_approach`, `grasp_missed`, `knocked_off`, `dropped_outside_bin`, or
+/// `not_attempted`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fate {
+    Picked,
+    Gone,
+    Unreachable,
+    NoCertifiedApproach,
+    GraspMissed,
+    KnockedOff,
+    DroppedOutsideBin,
+    NotAttempted,
+}
+
+/// An apple node of the graph, as reported.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NodeReport {
+    pub node: usize,
+    pub position: [f64; 3],
+    pub ever_red: bool,
+    pub ever_blue: bool,
+    pub attempts: u32,
+    /// The planner's outcome for it, if it has one.
+    pub outcome: Option<String>,
 }
 
 /// One apple's ground truth and fate in an episode.
@@ -80,6 +139,11 @@ pub struct AppleOutcome {
     pub visible_from_grasp_start: f64,
     /// It came to rest in the bin.
     pub picked: bool,
+    pub outcome: Fate,
+    /// Why, in words.
+    pub reason: String,
+    /// The graph's apple nodes matched to it (the audit matches them; the planner never does).
+    pub nodes: Vec<usize>,
 }
 
 fn or_dash<T: fmt::Display>(v: &Option<T>) -> String {
@@ -96,7 +160,14 @@ impl fmt::Display for RunReport {
             or_dash(&self.apples_in_reach),
             or_dash(&self.apples_picked)
         )?;
-        writeln!(f, "detected  {} red, {} blue", or_dash(&self.apples_detected_red), or_dash(&self.apples_detected_blue))?;
+        writeln!(f, "detected  {} red ({} in C), {} blue", or_dash(&self.apples_detected_red), self.apples_red_in_c, or_dash(&self.apples_detected_blue))?;
+        let mut fates: BTreeMap<Fate, usize> = BTreeMap::new();
+        for a in &self.apples {
+            *fates.entry(a.outcome).or_default() += 1;
+        }
+        let fates: Vec<String> = fates.iter().map(|(k, n)| format!("{n} {}", serde_json::to_value(k).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default())).collect();
+        writeln!(f, "apples    {}", fates.join(", "))?;
+        writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
         writeln!(f, "time      {:.2} s simulated in {} ticks, {:.2} s wall", self.sim_time_s, self.ticks, self.wall_time_s)?;
         write!(f, "outcome   {}", self.outcome.name())
     }

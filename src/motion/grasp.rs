@@ -6,11 +6,17 @@ use glam::{DAffine3, DMat3, DVec3};
 use super::scan::look_pose;
 use crate::robot::kinematics::ArmKinematics;
 
-/// The TCP pose `standoff` metres short of an apple's surface on the horizontal line from the
-/// arm's base, gripper pointing at the apple, rolled by `roll_quarters` × 90° about its axis.
-pub fn pregrasp_pose(world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64, roll_quarters: u32) -> Option<DAffine3> {
+/// How far short of an apple's surface the pre-grasp point is, metres: where G's straight final
+/// approach starts. The planner, the audit's reach test and the tests all use this one value. It
+/// is at least the corridor clearance (the scene validates that), so that the pre-grasp point
+/// itself can pass the free-space check with the apple in front of it.
+pub const PREGRASP_STANDOFF_M: f64 = 0.10;
+
+/// The TCP pose [`PREGRASP_STANDOFF_M`] short of an apple's surface on the horizontal line from
+/// the arm's base, gripper pointing at the apple, rolled by `roll_quarters` × 90° about its axis.
+pub fn pregrasp_pose(world_from_base: &DAffine3, center: DVec3, radius: f64, roll_quarters: u32) -> Option<DAffine3> {
     let approach = (center - world_from_base.translation).with_z(0.0).try_normalize()?;
-    let position = center - approach * (radius + standoff);
+    let position = center - approach * (radius + PREGRASP_STANDOFF_M);
     let frame = look_pose(position, approach);
     let roll = DMat3::from_rotation_z(roll_quarters as f64 * std::f64::consts::FRAC_PI_2);
     Some(DAffine3::from_mat3_translation(frame.matrix3 * roll, position))
@@ -18,10 +24,10 @@ pub fn pregrasp_pose(world_from_base: &DAffine3, center: DVec3, radius: f64, sta
 
 /// The first roll (0, 90°, 180°, 270°) at which IK reaches the pre-grasp pose, with the joints
 /// (nearest `near`); `None` if no roll does.
-pub fn reachable_pregrasp(tcp: &ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, standoff: f64, near: &[f64]) -> Option<(DAffine3, Vec<f64>)> {
+pub fn reachable_pregrasp(tcp: &ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, near: &[f64]) -> Option<(DAffine3, Vec<f64>)> {
     let base_from_world = world_from_base.inverse();
     (0..4).find_map(|k| {
-        let pose = pregrasp_pose(world_from_base, center, radius, standoff, k)?;
+        let pose = pregrasp_pose(world_from_base, center, radius, k)?;
         tcp.solve_nearest(&(base_from_world * pose), near).ok().map(|q| (pose, q))
     })
 }

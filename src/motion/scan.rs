@@ -16,13 +16,15 @@ pub fn look_pose(position: DVec3, forward: DVec3) -> DAffine3 {
     DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position)
 }
 
-/// The scan's camera poses in the world, step by step, each step's pitches in order.
+/// The scan's camera poses in the world, row by row (back and forth, so that consecutive poses
+/// stay near), step by step, each step's pitches in order.
 pub fn camera_poses(scan: &ScanSpec, world_from_base: &DAffine3) -> Vec<DAffine3> {
     let look = world_from_base.transform_vector3(scan.look).normalize();
     let side = look.cross(DVec3::Z).try_normalize().unwrap_or(DVec3::X);
     let mut poses = Vec::new();
-    for i in 0..scan.steps {
-        let position = world_from_base.transform_point3(scan.start + scan.step * i as f64);
+    let steps = (0..scan.rows).flat_map(|row| (0..scan.steps).map(move |i| (row, if row % 2 == 0 { i } else { scan.steps - 1 - i })));
+    for (row, i) in steps {
+        let position = world_from_base.transform_point3(scan.start + scan.step * i as f64 + scan.row_step * row as f64);
         for pitch in &scan.pitches_deg {
             // Turning about the look direction's right-hand side by +pitch raises the view.
             let forward = DQuat::from_axis_angle(side, pitch.to_radians()) * look;
@@ -66,7 +68,7 @@ mod tests {
     fn pitches_raise_and_lower_the_view() {
         let scan = ScanSpec::default_for(crate::scene::ArmRole::Grasp);
         let poses = camera_poses(&scan, &DAffine3::IDENTITY);
-        assert_eq!(poses.len(), (scan.steps as usize) * scan.pitches_deg.len());
+        assert_eq!(poses.len(), (scan.rows * scan.steps) as usize * scan.pitches_deg.len());
         let (down, level, up) = (poses[0].matrix3.z_axis.z, poses[1].matrix3.z_axis.z, poses[2].matrix3.z_axis.z);
         assert!(down < level && level < up, "{down} {level} {up}");
         assert!((poses[3].translation - poses[0].translation - scan.step).length() < 1e-12);

@@ -3,7 +3,7 @@
 
 use glam::{DAffine3, DQuat, DVec3};
 
-use super::model::{JointKind, RobotError, RobotModel};
+use super::model::{JointKind, LinkGeometry, RobotError, RobotModel};
 
 /// Why an IK target has no answer. Never NaN, never a panic.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -129,6 +129,95 @@ pub fn link_poses(model: &RobotModel, q: &[f64]) -> Vec<DAffine3> {
         }
     }
     poses
+}
+
+/// A disc of a hand's profile, in the plane across its tip's z axis (tip frame, metres), at
+/// the front of the shape it bounds: moving along the axis, the shape sweeps what the disc at
+/// its front sweeps, once the hand has left where it started.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileDisc {
+    pub center: glam::DVec2,
+    pub radius: f64,
+    /// How far ahead of the tip the shape reaches along the axis (negative: behind it).
+    pub front: f64,
+}
+
+/// How far a hand (see [`RobotModel::hand_links`]) reaches around its tip, from its collision
+/// geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandExtent {
+    /// Greatest distance of the hand's surface from the tip's z axis, metres.
+    pub radius: f64,
+    /// How far the hand reaches behind the tip along that axis, metres.
+    pub behind: f64,
+    /// The hand's profile seen along its axis: what it sweeps moving along it. One disc per
+    /// collision shape (bounding the shape's projection across the axis), leaving out discs
+    /// inside others; so slim fingers are not treated as wide as the camera on every side.
+    pub profile: Vec<ProfileDisc>,
+}
+
+/// The [`HandExtent`] of the links rigid with `tip`. Boxes count their corners, spheres and
+/// capsules their radius around their centres or ends, cylinders their end rims (sampled, and
+/// widened by the sampling's worst shortfall so the bound holds). Each shape's profile disc is
+/// centred on it and reaches its farthest corner or rim across the axis. Mesh geometry is not
+/// counted.
+pub fn hand_extent(model: &RobotModel, tip: usize) -> HandExtent {
+    const RIM_POINTS: usize = 64;
+    let poses = link_poses(model, &vec![0.0; model.actuated_joints().len()]);
+    let tip_from_world = poses[tip].inverse();
+    let mut extent = HandExtent { radius: 0.0, behind: 0.0, profile: Vec::new() };
+    let mut discs = Vec::new();
+    for link in model.hand_links(tip) {
+        for shape in &model.links[link].collisions {
+            let frame = tip_from_world * poses[link] * shape.origin;
+            // The shape's surface as points, each with a radius around it.
+            let mut surface: Vec<(DVec3, f64)> = Vec::new();
+            match &shape.geometry {
+                LinkGeometry::Box { size } => {
+                    for corner in 0..8 {
+                        let sign = |bit: usize| if corner >> bit & 1 == 1 { 0.5 } else { -0.5 };
+                        surface.push((frame.transform_point3(DVec3::new(sign(0) * size.x, sign(1) * size.y, sign(2) * size.z)), 0.0));
+                    }
+                }
+                LinkGeometry::Sphere { radius } => surface.push((frame.translation, *radius)),
+                LinkGeometry::Capsule { radius, length } => {
+                    for end in [-0.5, 0.5] {
+                        surface.push((frame.transform_point3(DVec3::Z * end * length), *radius));
+                    }
+                }
+                LinkGeometry::Cylinder { radius, length } => {
+                    let widened = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
+                    for end in [-0.5, 0.5] {
+                        for k in 0..RIM_POINTS {
+                            let t = k as f64 / RIM_POINTS as f64 * std::f64::consts::TAU;
+                            surface.push((frame.transform_point3(DVec3::new(widened * t.cos(), widened * t.sin(), end * length)), 0.0));
+                        }
+                    }
+                }
+                LinkGeometry::Mesh { .. } => {}
+            }
+            if surface.is_empty() {
+                continue;
+            }
+            let mut disc = ProfileDisc { center: frame.translation.truncate(), radius: 0.0, front: f64::NEG_INFINITY };
+            for (p, r) in surface {
+                extent.radius = extent.radius.max(p.truncate().length() + r);
+                extent.behind = extent.behind.max(-p.z + r);
+                disc.radius = disc.radius.max(p.truncate().distance(disc.center) + r);
+                disc.front = disc.front.max(p.z + r);
+            }
+            discs.push(disc);
+        }
+    }
+    // A disc inside another that reaches at least as far ahead sweeps nothing more.
+    let inside = |a: &ProfileDisc, b: &ProfileDisc| a.center.distance(b.center) + a.radius <= b.radius && a.front <= b.front;
+    for (i, d) in discs.iter().enumerate() {
+        // A disc inside another is dropped; of equal discs the first is kept.
+        if !discs.iter().enumerate().any(|(j, o)| j != i && inside(d, o) && (!inside(o, d) || j < i)) {
+            extent.profile.push(*d);
+        }
+    }
+    extent
 }
 
 /// Position and orientation error between two poses: metres, radians.
@@ -481,6 +570,35 @@ mod tests {
             let (dp, dr) = pose_error(&poses[model.link(tip).unwrap()], &chain.forward(&q));
             assert!(dp < 1e-12 && dr < 1e-12, "{tip}");
         }
+    }
+
+    #[test]
+    fn the_grippers_hand_extent_comes_from_its_camera_and_wrist() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let tcp = model.link("tcp").unwrap();
+        let names: Vec<&str> = model.hand_links(tcp).iter().map(|&l| model.links[l].name.as_str()).collect();
+        for link in ["wrist_3_link", "tool0", "camera_link", "gripper_link", "left_finger", "right_finger", "tcp"] {
+            assert!(names.contains(&link), "{link} not in the hand {names:?}");
+        }
+        assert!(!names.contains(&"wrist_2_link"));
+        let hand = hand_extent(&model, tcp);
+        // The camera box's outer corner: 0.045 across, 0.075 + 0.0125 off the tool axis.
+        assert!((hand.radius - 0.045f64.hypot(0.0875)).abs() < 1e-9, "{hand:?}");
+        // The wrist-3 cylinder ends 0.0823 behind the flange, which is 0.12 behind the TCP.
+        assert!((hand.behind - 0.2023).abs() < 1e-9, "{hand:?}");
+        // The profile: the gripper body (the wrist's narrower disc, behind it, lies inside it),
+        // the camera and two fingers, each as wide as its cross-section and at its front.
+        assert_eq!(hand.profile.len(), 4, "{hand:?}");
+        let finger = hand.profile.iter().find(|d| (d.center - glam::DVec2::new(0.055, 0.0)).length() < 1e-9).expect("the left finger's disc");
+        assert!((finger.radius - 0.005f64.hypot(0.01)).abs() < 1e-9);
+        assert!((finger.front - 0.03).abs() < 1e-9);
+        let body = hand.profile.iter().find(|d| d.center.length() < 1e-9).expect("the gripper body's disc");
+        assert!((body.front + 0.07).abs() < 1e-9, "the gripper body ends 0.07 m behind the TCP: {body:?}");
+        // It reaches 0.12 m on the camera's side of the axis but about 0.04 m opposite it.
+        let reach = |side: glam::DVec2| hand.profile.iter().map(|d| d.center.dot(side) + d.radius).fold(0.0, f64::max);
+        assert!((reach(glam::DVec2::NEG_Y) - (0.075 + 0.045f64.hypot(0.0125))).abs() < 1e-9);
+        assert!((reach(glam::DVec2::Y) - 0.04).abs() < 1e-4, "{}", reach(glam::DVec2::Y));
     }
 
     #[test]

@@ -285,6 +285,27 @@ impl RobotModel {
         order
     }
 
+    /// The links that move rigidly with `tip`: the child of the last moving joint on the way to
+    /// it, and every link fixed below that one (for G: wrist 3, flange, gripper, fingers, camera).
+    pub fn hand_links(&self, tip: usize) -> Vec<usize> {
+        let mut hand_root = tip;
+        while let Some(j) = self.links[hand_root].parent_joint {
+            if self.joints[j].is_actuated() {
+                break;
+            }
+            hand_root = self.joints[j].parent_link;
+        }
+        let mut hand = vec![hand_root];
+        let mut i = 0;
+        while i < hand.len() {
+            let link = hand[i];
+            hand.extend(self.joints.iter().filter(|j| j.parent_link == link && !j.is_actuated()).map(|j| j.child_link));
+            i += 1;
+        }
+        hand.sort();
+        hand
+    }
+
     /// The joints from the root to `link`, root first.
     pub fn path_to(&self, link: usize) -> Vec<usize> {
         let mut path = Vec::new();

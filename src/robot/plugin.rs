@@ -2,6 +2,7 @@
 //! each fixed tick; the eye-in-hand camera and TCP poses; and the ground-truth record of the
 //! links' contacts with the tree and apples (read only by metrics and the collision audit).
 
+use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use bevy::prelude::*;
@@ -10,7 +11,7 @@ use glam::{DAffine3, DQuat, DVec3, EulerRot};
 
 use super::kinematics::{ArmKinematics, link_poses};
 use super::model::{LinkGeometry, LinkShape, RobotModel};
-use crate::app::{CurrentScene, SimClock, SimSettings, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, GraspActivity, SimClock, SimSettings, SimSystems};
 use crate::motion::{MotionLimits, Motion, MoveError, MoveStatus};
 use crate::scene::layout::PartKind;
 use crate::scene::{ArmRole, ScanSpec};
@@ -57,13 +58,38 @@ pub struct ArmLink {
     pub visuals: Vec<LinkShape>,
 }
 
-/// A contact between an arm link and a scene part, as Rapier reported it.
+/// What an arm link touched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Touched {
+    Part(PartKind),
+    /// A link of the other arm.
+    Arm(ArmRole),
+}
+
+impl Touched {
+    /// What a contact touched, as reports and event logs name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Touched::Part(PartKind::Branch(_)) => "wood",
+            Touched::Part(PartKind::Leaf(_)) => "leaf",
+            Touched::Part(PartKind::Apple(_)) => "apple",
+            Touched::Part(PartKind::BinWall(_)) => "bin",
+            Touched::Part(PartKind::Ground) => "ground",
+            Touched::Part(PartKind::Pedestal(_)) => "pedestal",
+            Touched::Arm(_) => "other_arm",
+        }
+    }
+}
+
+/// A contact between an arm link and a scene part or the other arm, as Rapier reported it, with
+/// what G was doing at the time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmContact {
     pub tick: u64,
     pub role: ArmRole,
     pub link: String,
-    pub part: PartKind,
+    pub touched: Touched,
+    pub activity: GraspActivity,
     /// True when the contact began, false when it ended.
     pub started: bool,
 }
@@ -147,9 +173,8 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
             if let Some(collider) = link_collider(&link.collisions) {
                 entity.insert((
                     collider,
-                    CollisionGroups::new(groups::ARM, groups::BARK | groups::LEAF | groups::APPLE | groups::BIN | groups::GROUND),
-                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_STATIC,
-                    ActiveEvents::COLLISION_EVENTS,
+                    arm_groups(spec.role),
+                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_STATIC | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
                 ));
             }
         }
@@ -160,6 +185,15 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
             commands.entity(arm_entity).insert(super::gripper::Gripper::default());
         }
     }
+}
+
+/// An arm's links touch the scene and the other arm, not each other.
+fn arm_groups(role: ArmRole) -> CollisionGroups {
+    let (own, other) = match role {
+        ArmRole::Grasp => (groups::GRASP_ARM, groups::SEARCH_ARM),
+        ArmRole::Search => (groups::SEARCH_ARM, groups::GRASP_ARM),
+    };
+    CollisionGroups::new(own, groups::BARK | groups::LEAF | groups::APPLE | groups::BIN | groups::GROUND | other)
 }
 
 /// Where an arm without `initial_joints` starts: its camera at the first step of its scan, looking
@@ -248,30 +282,49 @@ fn place_arm_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut T
     }
 }
 
+/// Records contacts as they begin and end: a link and a part (or the other arm's link) touch
+/// when Rapier's deepest contact point between them is at zero distance or less. Rapier's own
+/// collision events are not used: they fire for pairs within its prediction distance (2 cm by
+/// default), so near misses would count as contacts.
+#[allow(clippy::too_many_arguments)]
 fn record_arm_contacts(
-    mut events: MessageReader<CollisionEvent>,
+    rapier: ReadRapierContext,
     clock: Res<SimClock>,
-    links: Query<&ArmLink>,
+    activity: Res<GraspActivity>,
+    links: Query<(Entity, &ArmLink)>,
     arms: Query<&Arm>,
     parts: Query<&WorldPart>,
+    mut touching: Local<BTreeSet<(Entity, Entity)>>,
     mut contacts: ResMut<ArmContacts>,
+    mut log: ResMut<EventLog>,
 ) {
-    for event in events.read() {
-        let (a, b, started) = match *event {
-            CollisionEvent::Started(a, b, _) => (a, b, true),
-            CollisionEvent::Stopped(a, b, _) => (a, b, false),
-        };
-        let pair = links.get(a).ok().zip(parts.get(b).ok()).or_else(|| links.get(b).ok().zip(parts.get(a).ok()));
-        if let Some((link, part)) = pair
-            && let Ok(arm) = arms.get(link.arm)
-        {
-            contacts.0.push(ArmContact {
-                tick: clock.tick,
-                role: arm.role,
-                link: arm.model.links[link.link].name.clone(),
-                part: part.kind,
-                started,
-            });
+    let Ok(context) = rapier.single() else { return };
+    let mut now = BTreeSet::new();
+    for (this, _) in &links {
+        for pair in context.contact_pairs_with(this) {
+            let other = if pair.collider1() == Some(this) { pair.collider2() } else { pair.collider1() };
+            let Some(other) = other else { continue };
+            if pair.find_deepest_contact().is_some_and(|(_, contact)| contact.dist() <= 0.0) {
+                now.insert((this, other));
+            }
         }
     }
+    let mut found = Vec::new();
+    for (&(this, other), started) in now.difference(&touching).map(|p| (p, true)).chain(touching.difference(&now).map(|p| (p, false))) {
+        let Ok((_, link)) = links.get(this) else { continue };
+        let Ok(arm) = arms.get(link.arm) else { continue };
+        let touched = match (parts.get(other), links.get(other).and_then(|(_, l)| arms.get(l.arm))) {
+            (Ok(part), _) => Touched::Part(part.kind),
+            (_, Ok(other_arm)) if other_arm.role != arm.role => Touched::Arm(other_arm.role),
+            _ => continue,
+        };
+        found.push(ArmContact { tick: clock.tick, role: arm.role, link: arm.model.links[link.link].name.clone(), touched, activity: *activity, started });
+    }
+    *touching = now;
+    // Entities carry no meaning: sort so that every run records the same list.
+    found.sort_by(|x, y| (x.role, &x.link, x.touched, x.started).cmp(&(y.role, &y.link, y.touched, y.started)));
+    for c in found.iter().filter(|c| c.started) {
+        log.push(clock.tick, Event::Contact { arm: c.role.name(), link: c.link.clone(), with: c.touched.name(), activity: c.activity });
+    }
+    contacts.0.extend(found);
 }

@@ -54,6 +54,36 @@ pub struct LoadedScene {
     pub robots: Vec<RobotModel>,
 }
 
+impl LoadedScene {
+    /// The grasp arm's index in `spec.arms` and `robots`.
+    pub fn grasp_arm(&self) -> usize {
+        self.spec.arms.iter().position(|a| a.role == ArmRole::Grasp).expect("a loaded scene has a grasp arm")
+    }
+
+    /// The same scene with a procedural tree's and procedural apples' seeds replaced by seeds
+    /// derived from `seed` (`--tree-seed`), and its geometry generated anew. A scene with
+    /// neither procedural is refused.
+    pub fn with_tree_seed(&self, seed: u64) -> Result<LoadedScene, SceneError> {
+        let mut spec = self.spec.clone();
+        let mut any = false;
+        if let TreeSpec::Procedural(tree) = &mut spec.tree {
+            tree.seed = crate::rng::derive_seed(seed, "scene.tree");
+            any = true;
+        }
+        if let ApplesSpec::Procedural(apples) = &mut spec.apples {
+            apples.seed = crate::rng::derive_seed(seed, "scene.apples");
+            any = true;
+        }
+        let file = self.path.display().to_string();
+        let invalid = |message: String| SceneError::Invalid { file: file.clone(), pos: None, field: "tree".into(), message };
+        if !any {
+            return Err(invalid("--tree-seed needs a procedural tree or procedural apples; this scene has neither".into()));
+        }
+        let (geometry, robots) = validate::validate(&spec, &self.assets_dir).map_err(|issue| invalid(format!("with --tree-seed {seed}: {}: {}", path_to_string(&issue.path), issue.message)))?;
+        Ok(LoadedScene { path: self.path.clone(), spec, geometry, assets_dir: self.assets_dir.clone(), robots })
+    }
+}
+
 /// The RON dialect scene files are read in: `Some(..)` may be left out, and so may the inner
 /// brackets of an enum variant that wraps a struct (`Procedural(count: 20)`).
 fn ron_options() -> ron::Options {

@@ -27,7 +27,28 @@ pub struct SceneSpec {
     #[serde(default)]
     pub detection: DetectionSpec,
     #[serde(default)]
+    pub planning: PlanningSpec,
+    #[serde(default)]
     pub hpirc: HpircSpec,
+}
+
+/// The free-space check every corridor passes (README, "Clear paths").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanningSpec {
+    /// Free space required beyond G's hand, metres. The hand (gripper, fingers, wrist camera)
+    /// is checked as its profile from the URDF, one disc per collision shape; each disc's
+    /// clearance is its radius plus this margin. The default, 5 mm, is twice the depth noise's
+    /// σ at 0.5 m (σ = 0.01 · z²).
+    pub margin_m: f64,
+    /// Largest spacing of the points checked along a segment, metres.
+    pub check_step_m: f64,
+}
+
+impl Default for PlanningSpec {
+    fn default() -> Self {
+        Self { margin_m: 0.005, check_step_m: 0.01 }
+    }
 }
 
 /// Thresholds of the apple detector (colour segmentation in HSV, blob size, plausible radii).
@@ -153,6 +174,16 @@ pub struct ScanSpec {
     pub look: DVec3,
     /// Pitch angles visited at each step, degrees (positive looks up).
     pub pitches_deg: Vec<f64>,
+    /// Number of rows of steps (≥ 1): the scan walks each row in turn, back and forth.
+    #[serde(default = "one_row")]
+    pub rows: u32,
+    /// Offset from one row to the next, metres.
+    #[serde(default)]
+    pub row_step: DVec3,
+}
+
+fn one_row() -> u32 {
+    1
 }
 
 impl ScanSpec {
@@ -166,6 +197,10 @@ impl ScanSpec {
                 steps: 4,
                 look: DVec3::new(1.0, -0.35, -0.1),
                 pitches_deg: vec![-25.0, 0.0, 25.0],
+                // A second row, lower and a little further back, sees low apples from their
+                // level: seen from above, the branch an apple hangs from lies across its approach.
+                rows: 2,
+                row_step: DVec3::new(-0.08, 0.0, -0.3),
             },
             ArmRole::Search => ScanSpec {
                 start: DVec3::new(0.3, 0.1, 0.5),
@@ -173,6 +208,8 @@ impl ScanSpec {
                 steps: 3,
                 look: DVec3::new(0.8, 0.7, 0.0),
                 pitches_deg: vec![-25.0, 0.0, 25.0],
+                rows: 1,
+                row_step: DVec3::ZERO,
             },
         }
     }
@@ -408,8 +445,6 @@ pub struct HpircSpec {
     pub pose_samples: u32,
     /// H: the box RRT samples are drawn from, world metres.
     pub sampling_volume: Aabb,
-    /// Free space required around a path segment in S's depth image, metres.
-    pub clearance_m: f64,
     /// Planning time allowed at one pose, seconds of computation.
     pub time_budget_per_pose_s: f64,
     /// Planning time allowed for one blue apple, all poses together.
@@ -428,7 +463,6 @@ impl Default for HpircSpec {
                 min: DVec3::new(-0.2, 0.2, 0.3),
                 max: DVec3::new(1.4, 1.2, 1.6),
             },
-            clearance_m: 0.03,
             time_budget_per_pose_s: 2.0,
             time_budget_total_s: 20.0,
         }

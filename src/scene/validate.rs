@@ -56,6 +56,7 @@ pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<(SceneGeometry, V
     check_bin(&spec.bin)?;
     check_motion(&spec.motion)?;
     check_detection(&spec.detection)?;
+    check_planning(spec, &robots)?;
     check_hpirc(&spec.hpirc)?;
     let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|m| issue(&[Field("apples")], m))?;
     if let ApplesSpec::Explicit(_) = spec.apples {
@@ -131,6 +132,8 @@ fn check_arm(arm: &ArmSpec, at: &[PathSeg], assets_dir: &Path) -> Result<RobotMo
         finite3(&f("start"), scan.start)?;
         finite3(&f("step"), scan.step)?;
         finite3(&f("look"), scan.look)?;
+        finite3(&f("row_step"), scan.row_step)?;
+        at_least_one(&f("rows"), "rows", scan.rows)?;
         if scan.look.length() < 1e-9 {
             return Err(issue(&f("look"), "must not be the zero vector"));
         }
@@ -309,16 +312,40 @@ fn check_detection(d: &DetectionSpec) -> Check {
     Ok(())
 }
 
+/// The hand's profile, grown by the margin, must fit inside the pre-grasp standoff, so that the
+/// pre-grasp point can pass the free-space check.
+fn check_planning(spec: &SceneSpec, robots: &[RobotModel]) -> Check {
+    let f = |name| [Field("planning"), Field(name)];
+    let p = &spec.planning;
+    positive(&f("check_step_m"), p.check_step_m)?;
+    if p.check_step_m > 0.05 {
+        return Err(issue(&f("check_step_m"), format!("must be at most 0.05 m, or corridors are checked too sparsely, got {}", p.check_step_m)));
+    }
+    finite(&f("margin_m"), p.margin_m)?;
+    if !(0.0..=0.05).contains(&p.margin_m) {
+        return Err(issue(&f("margin_m"), format!("must be between 0 and 0.05 m, got {}", p.margin_m)));
+    }
+    let standoff = crate::motion::grasp::PREGRASP_STANDOFF_M;
+    let g = spec.arms.iter().position(|a| a.role == ArmRole::Grasp).expect("arms were checked");
+    let model = &robots[g];
+    if let Ok(tip) = model.link(spec.arms[g].tcp_link(model)) {
+        let widest = crate::robot::kinematics::hand_extent(model, tip).profile.iter().map(|d| d.radius).fold(0.0, f64::max);
+        if widest + p.margin_m > standoff {
+            return Err(issue(
+                &f("margin_m"),
+                format!("the hand's widest profile disc is {widest:.3} m; with the margin of {} m that is more than the pre-grasp standoff of {standoff} m", p.margin_m),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn check_hpirc(h: &HpircSpec) -> Check {
     let f = |name| [Field("hpirc"), Field(name)];
     at_least_one(&f("j"), "J (search-arm poses per blue apple)", h.j)?;
     at_least_one(&f("k"), "K (RRT-Connect iterations per pose)", h.k)?;
     at_least_one(&f("pose_samples"), "N (pose samples)", h.pose_samples)?;
     positive(&f("epsilon_m"), h.epsilon_m)?;
-    finite(&f("clearance_m"), h.clearance_m)?;
-    if h.clearance_m < 0.0 {
-        return Err(issue(&f("clearance_m"), format!("must be ≥ 0, got {}", h.clearance_m)));
-    }
     positive(&f("time_budget_per_pose_s"), h.time_budget_per_pose_s)?;
     positive(&f("time_budget_total_s"), h.time_budget_total_s)?;
     let vol = h.sampling_volume;

@@ -31,6 +31,9 @@ pub struct Detection {
     pub confidence: f64,
     /// Apple-coloured pixels in the blob.
     pub pixels: usize,
+    /// The blob's pixel indices (row-major), which may hold other apples touching this one.
+    #[serde(skip)]
+    pub blob: Vec<u32>,
 }
 
 fn is_apple_colour(rgb: [u8; 3], s: &DetectionSpec) -> bool {
@@ -224,6 +227,7 @@ fn detect_blob(frame: &Frame, labels: &[u32], label: u32, blob: &[usize], w: usi
                 radius,
                 confidence: (inlier_ratio * coverage.sqrt() * (0.5 + 0.5 * outline_share)).clamp(0.0, 1.0),
                 pixels: blob.len(),
+                blob: blob.iter().map(|&i| i as u32).collect(),
             })
         })
         .collect()

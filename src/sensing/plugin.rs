@@ -13,7 +13,7 @@ use super::camera::{DepthRange, Frame, Intrinsics, Layer, Noise, apply_noise, re
 use super::detect::{Detection, detect};
 use super::raycast::{RayScene, Shape};
 use super::{link_shape, primitive_shape, srgb_to_linear};
-use crate::app::{CurrentScene, SimRng};
+use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
 use crate::scene::layout::{PartKind, Pose, world_parts};
 use crate::scene::{ArmRole, Material};
@@ -165,7 +165,11 @@ pub fn surfaces(world: &mut World) -> Surfaces {
 #[derive(Debug)]
 pub struct Capture {
     pub role: ArmRole,
+    /// The camera's frame number (0 for previews, which are not counted).
+    pub index: u64,
     pub world_from_camera: DAffine3,
+    /// The depth stream's range limits.
+    pub range: DepthRange,
     pub frame: Frame,
     pub detections: Vec<Detection>,
 }
@@ -199,7 +203,9 @@ pub fn capture_timed(world: &mut World, role: ArmRole, noise: Option<bool>) -> (
     let noise_seed = noise
         .unwrap_or(arm_spec.camera.noise)
         .then(|| world.resource::<SimRng>().stream(&format!("sensing.noise.{}.{frame_index}", role.name())).next_u64());
-    take(world, role, noise_seed)
+    let (mut capture, timing) = take(world, role, noise_seed);
+    capture.index = frame_index;
+    (capture, timing)
 }
 
 /// What `role`'s camera sees now, without noise, leaving the simulation untouched (no frame is
@@ -225,5 +231,5 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     let rendered = std::time::Instant::now();
     let detections = detect(&frame, &world_from_camera, &scene.spec.detection);
     let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64(), detect_s: rendered.elapsed().as_secs_f64() };
-    (Capture { role, world_from_camera, frame, detections }, timing)
+    (Capture { role, index: 0, world_from_camera, range, frame, detections }, timing)
 }

@@ -3,7 +3,7 @@
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
 
-use crate::app::CurrentScene;
+use crate::sim::CurrentScene;
 
 pub(super) fn plugin(app: &mut App) {
     app.add_systems(Startup, spawn_camera_and_light).add_systems(Update, orbit);

@@ -23,7 +23,7 @@ struct Feed {
     depth: bool,
 }
 
-fn spawn_panels(mut commands: Commands, mut images: ResMut<Assets<Image>>, scene: Res<crate::app::CurrentScene>) {
+fn spawn_panels(mut commands: Commands, mut images: ResMut<Assets<Image>>, scene: Res<crate::sim::CurrentScene>) {
     let column = commands
         .spawn(Node {
             position_type: PositionType::Absolute,

@@ -1,11 +1,13 @@
 //! The harvest graph drawn over the scene, as in the paper's Figs. 2 and 9: red apple nodes (seen
 //! by G), blue ones (seen only by S), green position nodes; green connectivity and red visibility
-//! edges. G's current node has a ring, and the planned path is drawn bright.
+//! edges (visibility edges with a certified approach solid, without it faint). G's current node
+//! has a ring, and the planned path is drawn bright.
 
 use bevy::prelude::*;
 
 use crate::fsm::Harvester;
 use crate::graph::{AppleNode, EdgeKind, NodeKind};
+use crate::sim::Graph;
 
 pub(super) fn plugin(app: &mut App) {
     app.add_systems(Update, draw_graph);
@@ -15,12 +17,12 @@ const RED: Color = Color::srgb(0.95, 0.1, 0.1);
 const BLUE: Color = Color::srgb(0.15, 0.35, 1.0);
 const GREEN: Color = Color::srgb(0.1, 0.85, 0.2);
 
-fn draw_graph(harvester: Res<Harvester>, mut gizmos: Gizmos) {
-    let graph = &harvester.graph;
+fn draw_graph(harvester: Res<Harvester>, graph: Res<Graph>, mut gizmos: Gizmos) {
     for (a, b, edge) in graph.edges() {
-        let colour = match edge.kind {
-            EdgeKind::Connectivity => GREEN.with_alpha(0.8),
-            EdgeKind::Visibility => RED.with_alpha(0.5),
+        let colour = match &edge.kind {
+            EdgeKind::Connectivity(_) => GREEN.with_alpha(0.8),
+            EdgeKind::Visibility { approach: Some(_) } => RED.with_alpha(0.7),
+            EdgeKind::Visibility { approach: None } => RED.with_alpha(0.15),
         };
         gizmos.line(graph.node(a).position.as_vec3(), graph.node(b).position.as_vec3(), colour);
     }

@@ -2,7 +2,7 @@
 
 use bevy::prelude::*;
 
-use crate::app::{CurrentScene, EpisodeStatus, SimClock, SimSettings};
+use crate::sim::{CurrentScene, EpisodeStatus, SimClock, SimSettings};
 
 pub(super) fn plugin(app: &mut App) {
     app.add_systems(Startup, spawn_hud).add_systems(Update, update_hud);
@@ -27,14 +27,13 @@ fn update_hud(
     settings: Res<SimSettings>,
     status: Res<EpisodeStatus>,
     state: Res<State<crate::fsm::HarvestState>>,
-    harvester: Res<crate::fsm::Harvester>,
+    graph: Res<crate::sim::Graph>,
     harvest: Res<crate::world::Harvest>,
     mut text: Query<&mut Text, With<HudText>>,
 ) {
     let scene = &scene.0;
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
     let outcome = status.outcome.map_or("running", |o| o.name());
-    let graph = &harvester.graph;
     let line = format!(
         "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom",
         scene.geometry.apples.len(),

@@ -14,7 +14,8 @@ use std::sync::Arc;
 use bevy::prelude::*;
 use bevy::window::WindowResolution;
 
-use crate::app::{RunOptions, SimPlugin};
+use crate::app::SimPlugin;
+use crate::sim::RunOptions;
 use crate::scene::LoadedScene;
 
 /// What the viewer window shows and whether it takes a screenshot and exits.
@@ -56,12 +57,15 @@ struct ReportAtEnd {
 
 /// Prints the episode's report once it ends, and closes the window.
 fn report_at_end(world: &mut World) {
-    if world.resource::<crate::app::EpisodeStatus>().outcome.is_none() {
+    if world.resource::<crate::sim::EpisodeStatus>().outcome.is_none() {
         return;
     }
-    let settings = world.resource::<ReportAtEnd>();
-    let report = crate::app::report(world, settings.started.elapsed().as_secs_f64());
-    if settings.json {
+    let (json, elapsed) = {
+        let settings = world.resource::<ReportAtEnd>();
+        (settings.json, settings.started.elapsed().as_secs_f64())
+    };
+    let report = crate::app::report(world, elapsed);
+    if json {
         println!("{}", serde_json::to_string_pretty(&report).expect("reports serialise"));
     } else {
         println!("{report}");
@@ -81,7 +85,7 @@ pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOption
     // One fixed tick per rendered frame (real time at 60 frames per second): Rapier refreshes
     // some of its state only once per frame, so several ticks in one frame would make the run
     // differ from the same run headless.
-    let timestep = crate::app::SimSettings::new(&scene, &options).timestep();
+    let timestep = crate::sim::SimSettings::new(&scene, &options).timestep();
     let mut app = App::new();
     app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
         .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(timestep))

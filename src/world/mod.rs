@@ -7,7 +7,7 @@
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
-use crate::app::{CurrentScene, SimClock, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, SimClock, SimSystems};
 use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
@@ -37,43 +37,61 @@ pub struct InBin {
     pub tick: u64,
 }
 
-/// Apples at rest in the bin, in the order they arrived: (scene index, tick).
+/// An apple let go that came to rest outside the bin: fallen, not picked.
+#[derive(Component, Debug)]
+pub struct Fallen {
+    pub tick: u64,
+}
+
+/// Apples at rest in the bin, and let-go apples at rest elsewhere, in the order they came to
+/// rest: (scene index, tick).
 #[derive(Resource, Debug, Default)]
 pub struct Harvest {
     pub picked: Vec<(usize, u64)>,
+    pub fallen: Vec<(usize, u64)>,
 }
 
 /// An apple is at rest once it has moved slower than this for [`REST_TICKS`] ticks, m/s.
 const REST_SPEED: f32 = 0.02;
 const REST_TICKS: u32 = 30;
 
-/// A dropped apple counts as picked only once it rests inside the bin.
+/// A dropped apple counts as picked only once it rests inside the bin; one that comes to rest
+/// anywhere else has fallen.
 fn settle_falling_apples(
     mut commands: Commands,
     scene: Res<CurrentScene>,
     clock: Res<SimClock>,
     mut harvest: ResMut<Harvest>,
+    mut log: ResMut<EventLog>,
     mut falling: Query<(Entity, &Apple, &Transform, &Velocity, &mut Falling)>,
 ) {
     let bin = &scene.0.spec.bin;
     let (center, half) = (bin.position.as_vec3(), bin.half_extents.as_vec3());
-    let mut settled: Vec<(usize, Entity)> = Vec::new();
+    let mut settled: Vec<(usize, Entity, bool)> = Vec::new();
     for (entity, apple, transform, velocity, mut state) in &mut falling {
         let d = transform.translation - center;
         let inside = d.x.abs() < half.x && d.y.abs() < half.y && d.z > 0.0 && d.z < 2.0 * half.z;
-        if inside && velocity.linear.length() < REST_SPEED {
+        if velocity.linear.length() < REST_SPEED {
             state.still_ticks += 1;
             if state.still_ticks >= REST_TICKS {
-                settled.push((apple.index, entity));
+                settled.push((apple.index, entity, inside));
             }
         } else {
             state.still_ticks = 0;
         }
     }
     settled.sort();
-    for (index, entity) in settled {
-        commands.entity(entity).remove::<Falling>().insert((InBin { tick: clock.tick }, groups_of(Material::Apple)));
-        harvest.picked.push((index, clock.tick));
+    for (index, entity, in_bin) in settled {
+        let mut apple = commands.entity(entity);
+        apple.remove::<Falling>();
+        if in_bin {
+            apple.insert((InBin { tick: clock.tick }, groups_of(Material::Apple)));
+            harvest.picked.push((index, clock.tick));
+        } else {
+            apple.insert(Fallen { tick: clock.tick });
+            harvest.fallen.push((index, clock.tick));
+        }
+        log.push(clock.tick, Event::Rest { apple: index, in_bin });
     }
 }
 
@@ -104,7 +122,10 @@ pub mod groups {
     pub const LEAF: Group = Group::GROUP_3;
     pub const APPLE: Group = Group::GROUP_4;
     pub const BIN: Group = Group::GROUP_5;
-    pub const ARM: Group = Group::GROUP_6;
+    /// The grasp arm's links, and the search arm's: each arm touches the other, never itself.
+    pub const GRASP_ARM: Group = Group::GROUP_6;
+    pub const SEARCH_ARM: Group = Group::GROUP_7;
+    pub const ARM: Group = GRASP_ARM.union(SEARCH_ARM);
 }
 
 /// Density of apple flesh, kg/m³.

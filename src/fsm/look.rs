@@ -1,0 +1,254 @@
+//! What the arms make of a camera frame. Detections of the robot's own gripper and bin are
+//! masked out (from the robot's known geometry, not the simulator's truth); G adds the position
+//! it looked from and the apples it saw, each with the approach corridor its image certifies;
+//! S adds blue apples. Only apples in G's configuration space count.
+
+use bevy::prelude::*;
+use glam::{DQuat, DVec3};
+use petgraph::graph::NodeIndex;
+
+use super::{Harvester, arm, log, tick};
+use crate::graph::{Certificate, Corridor, NodeOutcome, Provenance};
+use crate::motion::grasp::reachable_pregrasp;
+use crate::planning::approach::{Hand, NoApproach, plan_approach, seen_in_the_way};
+use crate::planning::free_space::{DepthView, pixels_within};
+use crate::robot::{Arm, GRASP_TOLERANCE_M};
+use crate::robot::kinematics::hand_extent;
+use crate::scene::{ArmRole, BinSpec};
+use crate::sensing::detect::Detection;
+use crate::sensing::{Capture, capture};
+use crate::sim::{CurrentScene, Event, Graph};
+
+/// Drops detections of what the robot knows is its own: an apple inside the bin (grown by the
+/// apple's radius), or one held between G's fingers.
+pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: DVec3) -> Vec<Detection> {
+    detections
+        .into_iter()
+        .filter(|d| {
+            let local = d.center - bin.position;
+            let half = bin.half_extents + DVec3::splat(d.radius);
+            let in_bin = local.x.abs() < half.x && local.y.abs() < half.y && local.z > -d.radius && local.z < 2.0 * bin.half_extents.z + d.radius;
+            let held = d.center.distance(grasp_tcp) < 2.0 * GRASP_TOLERANCE_M as f64;
+            !in_bin && !held
+        })
+        .collect()
+}
+
+/// `role`'s camera frame from where it stands, with the robot's own geometry masked out.
+pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
+    let mut shot = capture(world, role, None);
+    let bin = world.resource::<CurrentScene>().0.spec.bin.clone();
+    let tcp = arm(world, ArmRole::Grasp).world_from_tcp.translation;
+    shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
+    let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();
+    log(world, Event::Frame { camera: role.name(), frame: shot.index, detections });
+    shot
+}
+
+/// The approach G could take from where it stands to a detection in `shot`, G's own frame,
+/// certified in that frame (its own blob, and the pixels on its sphere, do not block it).
+pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection) -> Result<Corridor, NoApproach> {
+    let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
+    let certificate = Certificate { camera: shot.role.name().to_owned(), frame: shot.index, tick: tick(world), world_from_camera: shot.world_from_camera };
+    let plain = depth_view(shot);
+    let mut own = pixels_within(&plain, d.center, d.radius + OWN_SURFACE_TOLERANCE_M);
+    own.extend(&d.blob);
+    with_grasp_view(world, shot, &own, |view, hand, g| plan_approach(view, step, d.center, d.radius, hand, &g.world_from_tcp, &g.q, certificate))
+}
+
+/// A pixel belongs to the target apple when its point lies within the detected sphere grown by
+/// this much (the detection's error): its rim, which colour segmentation leaves out of the blob,
+/// then does not block its own grasp.
+const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
+
+/// `shot` as a depth view, nothing ignored.
+fn depth_view(shot: &Capture) -> DepthView<'_> {
+    DepthView {
+        depth: &shot.frame.depth,
+        intrinsics: shot.frame.intrinsics,
+        camera_from_world: shot.world_from_camera.inverse(),
+        min_range: shot.range.min as f64,
+        max_range: shot.range.max as f64,
+        ignore: None,
+    }
+}
+
+/// Runs `f` with G's hand, G itself, and `shot` (G's own frame) as a depth view in which G's
+/// own hand and the pixels `also_ignore` do not block.
+fn with_grasp_view<R>(world: &mut World, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
+    let margin = world.resource::<CurrentScene>().0.spec.planning.margin_m;
+    let g = arm(world, ArmRole::Grasp);
+    let tip = g.model.link(&g.tcp.chain.tip).expect("the TCP link exists");
+    let hand_links = g.model.hand_links(tip);
+    let extent = hand_extent(&g.model, tip);
+    let hand = Hand { kin: &g.tcp, model: &g.model, world_from_base: g.world_from_base, extent: &extent, hand_links: &hand_links, margin };
+    let mut ignore = own_hand_pixels(&hand, &g.q, shot);
+    for &i in also_ignore {
+        ignore[i as usize] = true;
+    }
+    let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
+    f(&view, &hand, &g)
+}
+
+/// The pixels of G's own frame that show G's own hand (its fingers reach into the view): the
+/// robot's known geometry, drawn from its kinematics, not read from the simulator. The hand moves
+/// with the camera, so it never blocks a corridor.
+fn own_hand_pixels(hand: &Hand, q: &[f64], shot: &Capture) -> Vec<bool> {
+    use crate::sensing::camera::{Layer, NO_HIT, render};
+    use crate::sensing::link_shape;
+    let poses = crate::robot::kinematics::link_poses(hand.model, q);
+    let shapes: Vec<_> = hand
+        .hand_links
+        .iter()
+        .flat_map(|&l| {
+            let world_from_link = hand.world_from_base * poses[l];
+            hand.model.links[l].collisions.iter().filter_map(move |c| link_shape(c, &world_from_link))
+        })
+        .collect();
+    let scene = crate::sensing::raycast::RayScene::new(&shapes);
+    let colors = vec![[0.0; 3]; shapes.len()];
+    let pose = glam::Affine3A::from_mat3_translation(shot.world_from_camera.matrix3.as_mat3(), shot.world_from_camera.translation.as_vec3());
+    let own = render(&[Layer { scene: &scene, colors: &colors }], &pose, &shot.frame.intrinsics, shot.range);
+    own.hit.iter().map(|&h| h != NO_HIT).collect()
+}
+
+/// Whether G can reach a pre-grasp pose in front of an apple at all: its configuration space.
+fn in_grasp_space(world: &mut World, center: DVec3, radius: f64) -> bool {
+    let g = arm(world, ArmRole::Grasp);
+    reachable_pregrasp(&g.tcp, &g.world_from_base, center, radius, &g.q).is_some()
+}
+
+/// How an approach that could not be certified is filed.
+pub(super) fn why_not(e: &NoApproach) -> NodeOutcome {
+    match e {
+        NoApproach::Blocked { .. } => NodeOutcome::NoCertifiedApproach { reason: e.to_string() },
+        NoApproach::Unreachable { .. } | NoApproach::ForearmAhead { .. } => NodeOutcome::Unreachable { reason: e.to_string() },
+    }
+}
+
+/// G looks from where it stands (a novel position, reached by `arrived_by` from its last node):
+/// a green node, and a visibility edge to each apple it sees, certified where the image allows.
+/// Returns the node, the frame, and the apples (centres) it could not certify an approach to.
+pub(super) fn grasp_looks(world: &mut World, arrived_by: Provenance) -> (NodeIndex, Capture, Vec<DVec3>) {
+    let shot = look(world, ArmRole::Grasp);
+    let (tcp, q) = {
+        let g = arm(world, ArmRole::Grasp);
+        (g.world_from_tcp.translation, g.q.clone())
+    };
+    let from = world.resource::<Harvester>().grasp_node;
+    let here = world.resource_mut::<Graph>().add_position(tcp, Some(q));
+    log(world, Event::Node { node: here.index(), kind: "position", position: tcp.to_array() });
+    if let Some(from) = from {
+        let provenance = arrived_by.name().to_owned();
+        world.resource_mut::<Graph>().connect_positions(from, here, arrived_by);
+        log(world, Event::Edge { a: from.index(), b: here.index(), kind: "connectivity", provenance });
+    }
+    world.resource_mut::<Harvester>().grasp_node = Some(here);
+    let mut uncertified = Vec::new();
+    for d in &shot.detections {
+        if !in_grasp_space(world, d.center, d.radius) {
+            continue;
+        }
+        let approach = certify_approach(world, &shot, d);
+        let certified = approach.is_ok();
+        let mut graph = world.resource_mut::<Graph>();
+        let known = graph.find_apple(d.center, d.radius);
+        let n = graph.grasp_sees_apple(here, d.center, d.radius, approach.as_ref().ok().cloned());
+        if let Err(e) = &approach
+            && let Some(record) = graph.apple_record_mut(n)
+        {
+            record.blocked.get_or_insert(why_not(e));
+        }
+        if known.is_none() {
+            log(world, Event::Node { node: n.index(), kind: "red_apple", position: d.center.to_array() });
+        }
+        let provenance = if certified { "approach certified".to_owned() } else { "approach not certified".to_owned() };
+        log(world, Event::Edge { a: here.index(), b: n.index(), kind: "visibility", provenance });
+        if world.resource::<Graph>().node(n).apple.as_ref().is_some_and(|r| !r.certified) {
+            uncertified.push(d.center);
+        }
+        if let Err(e) = approach {
+            log(world, Event::NoApproach { node: n.index(), from: here.index(), reason: e.to_string() });
+        }
+    }
+    (here, shot, uncertified)
+}
+
+/// How far from an apple G's camera takes a vantage look: its pre-grasp point is then about
+/// 0.28 m from the camera, where the image holds the hand's whole profile.
+const VANTAGE_DISTANCE_M: f64 = 0.42;
+
+/// Directions a vantage look is taken from, as (rise, turn) in degrees from level, towards the
+/// apple from G's base: level first, then from below (away from the branch an apple hangs
+/// from), turned to either side, and from a little above.
+const VANTAGE_DIRECTIONS_DEG: [(f64, f64); 5] = [(0.0, 0.0), (20.0, 0.0), (0.0, 20.0), (0.0, -20.0), (-15.0, 0.0)];
+
+/// How much deeper towards the tree than the scan node's camera a vantage camera may stand.
+const VANTAGE_DEPTH_ALLOWANCE_M: f64 = 0.02;
+
+/// Joint states sampled along a move, to look for obstacles in its way.
+const MOVE_SAMPLES: usize = 16;
+
+/// Room a link of G keeps from its own pedestal's footprint below the base, metres.
+const PEDESTAL_CLEARANCE_M: f64 = 0.1;
+
+/// G's joints for a vantage look at the apple at `target`: the camera [`VANTAGE_DISTANCE_M`]
+/// from it, looking at it along one of [`VANTAGE_DIRECTIONS_DEG`], from where an approach along
+/// the camera's ray fits the image. A vantage is taken only if it is no deeper towards the tree
+/// than where G stands, G reaches it, and the joint move there is [`move_looks_clear`] in `shot`.
+pub(super) fn vantage_joints(world: &mut World, shot: &Capture, target: DVec3) -> Option<Vec<f64>> {
+    let (base, camera, q, here) = {
+        let g = arm(world, ArmRole::Grasp);
+        (g.world_from_base, g.camera.clone(), g.q.clone(), g.world_from_camera.translation)
+    };
+    let level = (target - base.translation).with_z(0.0).try_normalize()?;
+    let side = level.cross(DVec3::Z);
+    let depth = |p: DVec3| (p - base.translation).dot(level);
+    VANTAGE_DIRECTIONS_DEG.iter().find_map(|&(rise, turn)| {
+        let u = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * level);
+        let at = target - u * VANTAGE_DISTANCE_M;
+        // Never deeper towards the tree than the scan took the camera.
+        if depth(at) > depth(here) + VANTAGE_DEPTH_ALLOWANCE_M {
+            return None;
+        }
+        let pose = crate::motion::scan::look_pose(at, u);
+        let goal = camera.solve_nearest(&(base.inverse() * pose), &q).ok()?;
+        move_looks_clear(world, shot, &goal).then_some(goal)
+    })
+}
+
+/// Whether G's joint move from where it stands to `goal` looks clear: its arm keeps off its
+/// own pedestal, and `shot` (G's frame where it stands) shows nothing in the hand's way at
+/// [`MOVE_SAMPLES`] joint states along it. This is no certificate (the image does not see
+/// everywhere the arm goes); it keeps exploring moves out of what the image does show.
+pub(super) fn move_looks_clear(world: &mut World, shot: &Capture, goal: &[f64]) -> bool {
+    use crate::robot::kinematics::link_poses;
+    use crate::scene::layout::PEDESTAL_HALF_WIDTH;
+    with_grasp_view(world, shot, &[], |view, hand, g| {
+        let base = g.world_from_base.translation;
+        let clear_of_pedestal = |q: &[f64]| {
+            link_poses(&g.model, q).iter().map(|p| g.world_from_base.transform_point3(p.translation)).all(|o| {
+                let horizontal = (o - base).with_z(0.0).length();
+                o.distance(base) < 0.15 || o.z > base.z || horizontal > PEDESTAL_HALF_WIDTH + PEDESTAL_CLEARANCE_M
+            })
+        };
+        let path: Vec<Vec<f64>> = (1..=MOVE_SAMPLES).map(|i| g.q.iter().zip(goal).map(|(a, b)| a + (b - a) * i as f64 / MOVE_SAMPLES as f64).collect()).collect();
+        path.iter().all(|q| clear_of_pedestal(q)) && seen_in_the_way(view, hand, path.iter().map(|q| g.world_from_base * g.tcp.chain.forward(q))).is_none()
+    })
+}
+
+/// S looks: blue nodes for apples in G's space that nobody has seen yet.
+pub(super) fn search_looks(world: &mut World) {
+    let shot = look(world, ArmRole::Search);
+    for d in &shot.detections {
+        if !in_grasp_space(world, d.center, d.radius) {
+            continue;
+        }
+        let mut graph = world.resource_mut::<Graph>();
+        let known = graph.find_apple(d.center, d.radius);
+        let n = graph.search_sees_apple(d.center, d.radius);
+        if known.is_none() {
+            log(world, Event::Node { node: n.index(), kind: "blue_apple", position: d.center.to_array() });
+        }
+    }
+}

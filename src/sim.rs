@@ -1,0 +1,227 @@
+//! The shared simulation types: the run's settings and options, the fixed-step clock, the
+//! episode status, the run's seed, and the ordered `SimSystems` chain. A leaf: every plugin may
+//! import it, and it imports none of them.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use bevy::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::Outcome;
+use crate::scene::LoadedScene;
+
+/// How G gets to apples: the paper's cooperative method, G alone, or an oracle baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// S finds hidden apples and connects them to G's graph with HPIRC (the paper).
+    Hpirc,
+    /// S only scans; G picks what it can see itself.
+    GraspOnly,
+    /// Perfect knowledge of apples and free space: an upper bound for comparison.
+    Oracle,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Hpirc => "hpirc",
+            Strategy::GraspOnly => "grasp-only",
+            Strategy::Oracle => "oracle",
+        }
+    }
+}
+
+/// What a run overrides of its scene.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Replaces the scene's `simulation.seed`.
+    pub seed: Option<u64>,
+    /// Default `grasp-only`, the one strategy built so far.
+    pub strategy: Option<Strategy>,
+    /// Replaces the scene's `simulation.max_sim_time_s`.
+    pub max_sim_time_s: Option<f64>,
+}
+
+/// The scene being simulated.
+#[derive(Resource, Clone, Debug)]
+pub struct CurrentScene(pub Arc<LoadedScene>);
+
+/// Settings of this run, resolved from the scene and the options.
+#[derive(Resource, Clone, Debug)]
+pub struct SimSettings {
+    pub seed: u64,
+    pub strategy: Strategy,
+    /// Seconds of simulated time per fixed tick.
+    pub timestep_s: f64,
+    pub max_sim_time_s: f64,
+}
+
+impl SimSettings {
+    pub fn new(scene: &LoadedScene, options: &RunOptions) -> Self {
+        let sim = &scene.spec.simulation;
+        Self {
+            seed: options.seed.unwrap_or(sim.seed),
+            strategy: options.strategy.unwrap_or(Strategy::GraspOnly),
+            timestep_s: sim.timestep_s,
+            max_sim_time_s: options.max_sim_time_s.unwrap_or(sim.max_sim_time_s),
+        }
+    }
+
+    pub fn timestep(&self) -> Duration {
+        Duration::from_secs_f64(self.timestep_s)
+    }
+}
+
+/// The run's one source of randomness: its seed. Subsystems take their own stream from it with
+/// [`SimRng::stream`] once, at startup, and keep it in their own resource.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct SimRng {
+    pub seed: u64,
+}
+
+impl SimRng {
+    pub fn stream(&self, name: &str) -> rand_chacha::ChaCha8Rng {
+        crate::rng::derive(self.seed, name)
+    }
+}
+
+/// Simulated time, counted in fixed ticks. No wall clock enters the simulation.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SimClock {
+    pub tick: u64,
+}
+
+impl SimClock {
+    pub fn seconds(&self, settings: &SimSettings) -> f64 {
+        self.tick as f64 * settings.timestep_s
+    }
+}
+
+/// Set when the episode is over; the simulation may go on (the viewer keeps drawing it), but the
+/// report is taken at `end_tick`.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EpisodeStatus {
+    pub outcome: Option<Outcome>,
+    pub end_tick: u64,
+}
+
+impl EpisodeStatus {
+    /// Ends the episode, unless it already ended.
+    pub fn finish(&mut self, outcome: Outcome, tick: u64) {
+        if self.outcome.is_none() {
+            self.outcome = Some(outcome);
+            self.end_tick = tick;
+        }
+    }
+}
+
+/// One fixed tick, in order. Rapier's own sets run inside `Physics`.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SimSystems {
+    Sense,
+    Detect,
+    Graph,
+    Decide,
+    Plan,
+    Act,
+    Physics,
+    Audit,
+    Record,
+}
+
+/// The harvest graph, shared by the state machine, the search arm, the viewer and the report.
+#[derive(Resource, Debug, Default, Deref, DerefMut)]
+pub struct Graph(pub crate::graph::HarvestGraph);
+
+/// What G is doing, for the audit to file each contact under; set by the state machine.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspActivity {
+    /// Standing still.
+    #[default]
+    Idle,
+    /// Moving along the predetermined scan.
+    Scan,
+    /// From a scan node to a vantage look at an apple (the way back is a travelled edge).
+    Vantage,
+    /// Replaying a travelled edge.
+    Travelled,
+    /// Along a certified corridor.
+    Certified,
+    /// From a position node into the start of an approach corridor, and back.
+    Reach,
+    /// From the pre-grasp point into the apple, closing, and back.
+    Grasp,
+    /// To the bin the first time (before that way is a travelled edge), and letting go.
+    Drop,
+}
+
+impl GraspActivity {
+    pub fn name(self) -> &'static str {
+        match self {
+            GraspActivity::Idle => "idle",
+            GraspActivity::Scan => "scan",
+            GraspActivity::Vantage => "vantage",
+            GraspActivity::Travelled => "travelled",
+            GraspActivity::Certified => "certified",
+            GraspActivity::Reach => "reach",
+            GraspActivity::Grasp => "grasp",
+            GraspActivity::Drop => "drop",
+        }
+    }
+}
+
+/// One entry of the episode's event log (`pomona run --events FILE`, one JSON object a line).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LoggedEvent {
+    pub tick: u64,
+    #[serde(flatten)]
+    pub event: Event,
+}
+
+/// What happened: enough to tell, for every apple, why it was picked or lost.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    /// The harvest state machine changed state.
+    State { from: String, to: String },
+    /// An arm's camera frame and the apples detected in it (after masking the robot's own
+    /// gripper and bin).
+    Frame { camera: &'static str, frame: u64, detections: Vec<([f64; 3], f64)> },
+    /// A node entered the graph.
+    Node { node: usize, kind: &'static str, position: [f64; 3] },
+    /// An edge entered the graph (or its evidence changed): `provenance` for connectivity
+    /// edges; for visibility edges whether the approach is certified.
+    Edge { a: usize, b: usize, kind: &'static str, provenance: String },
+    /// An approach could not be certified (or was revoked).
+    NoApproach { node: usize, from: usize, reason: String },
+    /// G skipped a pose of its scan (its index in the scan): its last frame showed something in
+    /// the hand's way there.
+    ScanPoseSkipped { pose: usize },
+    /// G started a move.
+    MoveStarted { activity: GraspActivity, target: String },
+    /// G's move ended other than as planned.
+    MoveFailed { reason: String },
+    /// A contact of an arm link began.
+    Contact { arm: &'static str, link: String, with: &'static str, activity: GraspActivity },
+    /// The gripper closed: on the apple of this scene index, or on nothing.
+    Grasp { node: usize, apple: Option<usize> },
+    /// The gripper opened over the bin, letting go of this apple node.
+    Release { node: usize },
+    /// An apple came to rest in the bin (picked) or elsewhere (fallen).
+    Rest { apple: usize, in_bin: bool },
+    /// An apple node got its outcome.
+    Outcome { node: usize, outcome: crate::graph::NodeOutcome },
+}
+
+/// The episode's events, in order.
+#[derive(Resource, Debug, Default)]
+pub struct EventLog(pub Vec<LoggedEvent>);
+
+impl EventLog {
+    pub fn push(&mut self, tick: u64, event: Event) {
+        self.0.push(LoggedEvent { tick, event });
+    }
+}
