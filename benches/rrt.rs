@@ -26,7 +26,7 @@ fn problems() -> Vec<(&'static str, BallsAndBoxes)> {
 }
 
 fn ours(w: &BallsAndBoxes, seed: u64) -> bool {
-    let (mut a, mut b) = (Tree::new(START), Tree::new(GOAL));
+    let (mut a, mut b) = (Tree::new(w, START), Tree::new(w, GOAL));
     rrt_connect(w, &mut a, &mut b, PARAMS, &mut ChaCha8Rng::seed_from_u64(seed)).is_ok()
 }
 

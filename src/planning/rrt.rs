@@ -2,13 +2,20 @@
 //! from the start and one from the goal, each in turn extended towards a random sample while the
 //! other tries to connect to the new node. Deterministic: the RNG is handed in and the budget is
 //! counted in iterations, not seconds. Trees outlive a call, so they can be grown again from a
-//! new view (HPIRC grows the same trees from each pose of the search arm). Pure: no Bevy.
+//! new view (HPIRC grows the same trees from each pose of the search arm). Nearest neighbours
+//! come from a k-d tree (`kiddo`) once a tree outgrows a linear scan. Pure: no Bevy.
 
+use kiddo::{KdTree, SquaredEuclidean};
 use rand::Rng;
 
-/// What the planner needs to know of a space.
-pub trait Space {
+/// Below this many nodes a tree finds nearest neighbours by a linear scan.
+const LINEAR_SCAN_BELOW: usize = 64;
+
+/// What the planner needs to know of a space whose states are points of R^D.
+pub trait Space<const D: usize> {
     type State: Clone;
+    /// The state's coordinates: `distance` is the Euclidean distance between them.
+    fn point(&self, s: &Self::State) -> [f64; D];
     /// A random state (HPIRC: uniform in its volume H).
     fn sample(&self, rng: &mut impl Rng) -> Self::State;
     fn distance(&self, a: &Self::State, b: &Self::State) -> f64;
@@ -19,16 +26,18 @@ pub trait Space {
     fn motion_free(&self, a: &Self::State, b: &Self::State) -> bool;
 }
 
-/// A tree of states, each but the root with its parent.
-#[derive(Clone, Debug)]
-pub struct Tree<S> {
+/// A tree of states, each but the root with its parent, with a k-d tree of their points.
+pub struct Tree<S, const D: usize> {
     states: Vec<S>,
     parents: Vec<Option<usize>>,
+    index: KdTree<f64, D>,
 }
 
-impl<S: Clone> Tree<S> {
-    pub fn new(root: S) -> Self {
-        Tree { states: vec![root], parents: vec![None] }
+impl<S: Clone, const D: usize> Tree<S, D> {
+    pub fn new<P: Space<D, State = S>>(space: &P, root: S) -> Self {
+        let mut index = KdTree::new();
+        index.add(&space.point(&root), 0);
+        Tree { states: vec![root], parents: vec![None], index }
     }
 
     pub fn len(&self) -> usize {
@@ -48,14 +57,18 @@ impl<S: Clone> Tree<S> {
         &self.parents
     }
 
-    fn add(&mut self, state: S, parent: usize) -> usize {
+    fn add<P: Space<D, State = S>>(&mut self, space: &P, state: S, parent: usize) -> usize {
+        self.index.add(&space.point(&state), self.states.len() as u64);
         self.states.push(state);
         self.parents.push(Some(parent));
         self.states.len() - 1
     }
 
-    /// The node nearest `q`; ties go to the older node.
-    fn nearest<P: Space<State = S>>(&self, space: &P, q: &S) -> usize {
+    /// The node nearest `q` (by a linear scan, ties to the older node, while the tree is small).
+    fn nearest<P: Space<D, State = S>>(&self, space: &P, q: &S) -> usize {
+        if self.states.len() >= LINEAR_SCAN_BELOW {
+            return self.index.nearest_one::<SquaredEuclidean>(&space.point(q)).item as usize;
+        }
         let mut best = (0, f64::INFINITY);
         for (i, s) in self.states.iter().enumerate() {
             let d = space.distance(s, q);
@@ -86,19 +99,19 @@ enum Extend {
 }
 
 /// EXTEND: one step of at most `epsilon` from the node nearest `q` towards it, if that motion is free.
-fn extend<P: Space>(space: &P, tree: &mut Tree<P::State>, q: &P::State, epsilon: f64) -> Extend {
+fn extend<const D: usize, P: Space<D>>(space: &P, tree: &mut Tree<P::State, D>, q: &P::State, epsilon: f64) -> Extend {
     let near = tree.nearest(space, q);
     let new = space.steer(&tree.states[near], q, epsilon);
     if !space.state_free(&new) || !space.motion_free(&tree.states[near], &new) {
         return Extend::Trapped;
     }
     let reached = space.distance(&new, q) <= 1e-12;
-    let i = tree.add(new, near);
+    let i = tree.add(space, new, near);
     if reached { Extend::Reached(i) } else { Extend::Advanced(i) }
 }
 
 /// CONNECT: EXTEND towards `q` until it is reached or the way is blocked.
-fn connect<P: Space>(space: &P, tree: &mut Tree<P::State>, q: &P::State, epsilon: f64) -> Extend {
+fn connect<const D: usize, P: Space<D>>(space: &P, tree: &mut Tree<P::State, D>, q: &P::State, epsilon: f64) -> Extend {
     loop {
         match extend(space, tree, q, epsilon) {
             Extend::Advanced(_) => continue,
@@ -136,7 +149,7 @@ pub struct Solution<S> {
 /// Grows `start` (rooted at the start) and `goal` (rooted at the goal) towards each other until
 /// they connect or `params.max_iterations` samples are spent. The trees keep what they grew
 /// either way, so a later call goes on from there.
-pub fn rrt_connect<P: Space>(space: &P, start: &mut Tree<P::State>, goal: &mut Tree<P::State>, params: Params, rng: &mut impl Rng) -> Result<Solution<P::State>, Failure> {
+pub fn rrt_connect<const D: usize, P: Space<D>>(space: &P, start: &mut Tree<P::State, D>, goal: &mut Tree<P::State, D>, params: Params, rng: &mut impl Rng) -> Result<Solution<P::State>, Failure> {
     if !space.state_free(&start.states[0]) {
         return Err(Failure::StartNotFree);
     }
@@ -168,7 +181,7 @@ pub fn rrt_connect<P: Space>(space: &P, start: &mut Tree<P::State>, goal: &mut T
 
 /// The path from `start`'s root through its node `i`, which coincides with `goal`'s node `j`, to
 /// `goal`'s root.
-fn joined<S: Clone>(start: &Tree<S>, i: usize, goal: &Tree<S>, j: usize) -> Vec<S> {
+fn joined<S: Clone, const D: usize>(start: &Tree<S, D>, i: usize, goal: &Tree<S, D>, j: usize) -> Vec<S> {
     let mut path = start.to_root(i);
     path.reverse();
     path.extend(goal.to_root(j).into_iter().skip(1));
@@ -177,7 +190,7 @@ fn joined<S: Clone>(start: &Tree<S>, i: usize, goal: &Tree<S>, j: usize) -> Vec<
 
 /// Shortcutting: `attempts` times, picks two states of the path at random and, where the
 /// straight motion between them is free, drops those between.
-pub fn shortcut<P: Space>(space: &P, path: &mut Vec<P::State>, attempts: usize, rng: &mut impl Rng) {
+pub fn shortcut<const D: usize, P: Space<D>>(space: &P, path: &mut Vec<P::State>, attempts: usize, rng: &mut impl Rng) {
     for _ in 0..attempts {
         if path.len() < 3 {
             return;
@@ -259,8 +272,11 @@ pub mod analytic {
         }
     }
 
-    impl Space for BallsAndBoxes {
+    impl Space<3> for BallsAndBoxes {
         type State = DVec3;
+        fn point(&self, s: &DVec3) -> [f64; 3] {
+            s.to_array()
+        }
         fn sample(&self, rng: &mut impl Rng) -> DVec3 {
             DVec3::new(rng.random(), rng.random(), rng.random())
         }
@@ -308,8 +324,8 @@ mod tests {
     const GOAL: DVec3 = DVec3::new(0.9, 0.9, 0.9);
     const PARAMS: Params = Params { epsilon: 0.05, max_iterations: 5000 };
 
-    fn solve(w: &BallsAndBoxes, seed: u64, params: Params) -> (Result<Solution<DVec3>, Failure>, Tree<DVec3>, Tree<DVec3>) {
-        let (mut a, mut b) = (Tree::new(START), Tree::new(GOAL));
+    fn solve(w: &BallsAndBoxes, seed: u64, params: Params) -> (Result<Solution<DVec3>, Failure>, Tree<DVec3, 3>, Tree<DVec3, 3>) {
+        let (mut a, mut b) = (Tree::new(w, START), Tree::new(w, GOAL));
         let result = rrt_connect(w, &mut a, &mut b, params, &mut ChaCha8Rng::seed_from_u64(seed));
         (result, a, b)
     }
@@ -375,7 +391,7 @@ mod tests {
     #[test]
     fn trees_kept_from_a_failed_call_grow_on_in_the_next() {
         let w = wall_with_window();
-        let (mut a, mut b) = (Tree::new(START), Tree::new(GOAL));
+        let (mut a, mut b) = (Tree::new(&w, START), Tree::new(&w, GOAL));
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let first = rrt_connect(&w, &mut a, &mut b, Params { epsilon: 0.05, max_iterations: 10 }, &mut rng);
         assert_eq!(first, Err(Failure::BudgetExhausted { iterations: 10 }));
@@ -386,11 +402,27 @@ mod tests {
     }
 
     #[test]
+    fn a_large_trees_nearest_node_is_the_nearest() {
+        let w = wall_with_window();
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut tree = Tree::new(&w, START);
+        for i in 0..500 {
+            let p = w.sample(&mut rng);
+            tree.add(&w, p, i / 2);
+        }
+        for _ in 0..200 {
+            let q = w.sample(&mut rng);
+            let best = tree.states().iter().map(|s| s.distance(q)).fold(f64::INFINITY, f64::min);
+            assert!((tree.states()[tree.nearest(&w, &q)].distance(q) - best).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn blocked_ends_are_refused() {
         let w = wall_with_window();
-        let (mut a, mut b) = (Tree::new(DVec3::new(0.3, 0.5, 0.5)), Tree::new(GOAL));
+        let (mut a, mut b) = (Tree::new(&w, DVec3::new(0.3, 0.5, 0.5)), Tree::new(&w, GOAL));
         assert_eq!(rrt_connect(&w, &mut a, &mut b, PARAMS, &mut ChaCha8Rng::seed_from_u64(0)), Err(Failure::StartNotFree));
-        let (mut a, mut b) = (Tree::new(START), Tree::new(DVec3::new(0.5, 0.1, 0.1)));
+        let (mut a, mut b) = (Tree::new(&w, START), Tree::new(&w, DVec3::new(0.5, 0.1, 0.1)));
         assert_eq!(rrt_connect(&w, &mut a, &mut b, PARAMS, &mut ChaCha8Rng::seed_from_u64(0)), Err(Failure::GoalNotFree));
     }
 }
