@@ -122,7 +122,7 @@ pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, mut prog
     while app.world().resource::<EpisodeStatus>().outcome.is_none() {
         step_ticks(&mut app, 1);
         let tick = app.world().resource::<SimClock>().tick;
-        if tick % 60 == 0 {
+        if tick.is_multiple_of(60) {
             progress(tick as f64 / max_ticks.max(1) as f64);
         }
     }

@@ -78,9 +78,12 @@ pub fn apple_whereabouts(world: &mut World) -> Vec<AppleWhere> {
 /// off, metres.
 const KNOCKED_OFF_M: f64 = 0.1;
 
+/// A real apple's fate, why, and the apple nodes matched to it.
+pub type AppleFate = (Fate, String, Vec<usize>);
+
 /// Each real apple's fate, and the apple nodes that match none. Nodes are matched to the nearest
 /// real apple (where it grew) within two of its radii.
-pub fn apple_fates(world: &mut World) -> (Vec<(Fate, String, Vec<usize>)>, Vec<NodeReport>) {
+pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
     let scene = world.resource::<CurrentScene>().0.clone();
     let whereabouts = apple_whereabouts(world);
     let positions: Vec<DVec3> = {
