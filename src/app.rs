@@ -11,7 +11,7 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
 
-use crate::metrics::{AppleOutcome, ContactCounts, Outcome, RunReport};
+use crate::metrics::{AppleOutcome, ContactCounts, Outcome, PlanningTime, RunReport};
 use crate::robot::Touched;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
@@ -142,19 +142,23 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
     let graph = world.resource::<Graph>();
     let records: Vec<&crate::graph::AppleRecord> = graph.nodes().filter_map(|(_, n)| n.apple.as_ref()).collect();
     let picked: Vec<usize> = world.resource::<crate::world::Harvest>().picked.iter().filter(|(_, t)| *t <= status.end_tick).map(|(i, _)| *i).collect();
-    let mut contacts = ContactCounts::default();
-    // G's base standing on its own pedestal is no contact to report; any other link touching it is.
-    let own_pedestal = Touched::Part(PartKind::Pedestal(scene.grasp_arm()));
-    let g_model = &scene.robots[scene.grasp_arm()];
-    let g_base = &g_model.links[g_model.root].name;
-    let grasp_contacts = world
-        .resource::<crate::robot::ArmContacts>()
-        .0
-        .iter()
-        .filter(|c| c.started && c.tick <= status.end_tick && c.role == ArmRole::Grasp && !(c.touched == own_pedestal && &c.link == g_base));
-    for c in grasp_contacts {
-        contacts.add(&c.link, c.touched.name(), c.activity.name());
-    }
+    // An arm's base standing on its own pedestal is no contact to report; any other link
+    // touching it is.
+    let arm_contacts = |role: ArmRole| {
+        let index = scene.spec.arms.iter().position(|a| a.role == role).expect("both arms");
+        let own_pedestal = Touched::Part(PartKind::Pedestal(index));
+        let model = &scene.robots[index];
+        let base = &model.links[model.root].name;
+        let mut counts = ContactCounts::default();
+        let contacts = world.resource::<crate::robot::ArmContacts>().0.iter();
+        for c in contacts.filter(|c| c.started && c.tick <= status.end_tick && c.role == role && !(c.touched == own_pedestal && &c.link == base)) {
+            counts.add(&c.link, c.touched.name(), if role == ArmRole::Search { "search" } else { c.activity.name() });
+        }
+        counts
+    };
+    let contacts = arm_contacts(ArmRole::Grasp);
+    let search_contacts = arm_contacts(ArmRole::Search);
+    let hpirc = (settings.strategy == crate::sim::Strategy::Hpirc).then(|| &world.resource::<crate::fsm::SearchArm>().attempts);
     RunReport {
         scene: scene.path.display().to_string(),
         seed: settings.seed,
@@ -165,12 +169,13 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         apples_detected_red: Some(records.iter().filter(|r| r.ever_red).count()),
         apples_detected_blue: Some(records.iter().filter(|r| r.ever_blue).count()),
         apples_red_in_c: records.iter().filter(|r| r.ever_red && r.certified).count(),
-        hpirc_attempts: None,
-        hpirc_successes: None,
-        planning_time_ms: None,
+        hpirc_attempts: hpirc.map(|a| a.len() as u32),
+        hpirc_successes: hpirc.map(|a| a.iter().filter(|a| a.found).count() as u32),
+        planning_time_ms: hpirc.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).sum(), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),
         path_length_m: Some(harvester.path_length_m),
         collisions: Some(contacts.by_touched.get("wood").copied().unwrap_or(0)),
         contacts,
+        search_contacts,
         sim_time_s: clock.seconds(settings),
         wall_time_s,
         state_time_s: Some(harvester.state_ticks.iter().map(|(k, t)| ((*k).to_owned(), *t as f64 * settings.timestep_s)).collect()),

@@ -14,7 +14,7 @@ use crate::world::{Apple, Fallen, Falling, Held, InBin};
 use glam::DVec3;
 use petgraph::graph::NodeIndex;
 use crate::metrics::ground_truth::{TrueApple, visible_fractions};
-use crate::motion::grasp::reachable_pregrasp;
+use crate::motion::grasp::reachable_grasp;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
@@ -152,11 +152,14 @@ fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::co
                 let by = missed_by.iter().map(|m| format!("{m:.3}")).collect::<Vec<_>>().join(", ");
                 return (Fate::GraspMissed, format!("{attempts} grasps closed on nothing; the TCP was off its centre by {by} m"));
             }
+            Some(NodeOutcome::HpircFailed { views, iterations, reason }) => {
+                return (Fate::HpircFailed, format!("{reason} ({views} views, {iterations} RRT-Connect iterations)"));
+            }
             Some(NodeOutcome::Released) | None => {}
         }
     }
     if records.iter().all(|(_, r)| !r.ever_red) {
-        return (Fate::NotAttempted, "not in C: seen only by S".to_owned());
+        return (Fate::NotAttempted, "not in C: seen only by S, and not joined to C".to_owned());
     }
     if records.iter().any(|(n, _)| in_c.contains(n)) {
         return (Fate::NotAttempted, "in C, not reached before the episode ended".to_owned());
@@ -173,7 +176,7 @@ fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::co
 pub struct AppleTruth {
     pub index: usize,
     pub label: Option<String>,
-    /// G can reach a pre-grasp pose in front of it.
+    /// G can reach a pre-grasp pose in front of it and the grasp there (`reachable_grasp`).
     pub in_reach: bool,
     /// Its centre lies in the field of view of G's start camera.
     pub in_grasp_start_view: bool,
@@ -215,7 +218,7 @@ fn compute_ground_truth(world: &mut World) {
         .map(|(i, a)| AppleTruth {
             index: i,
             label: a.label.clone(),
-            in_reach: reachable_pregrasp(&tcp, &world_from_base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some(),
+            in_reach: reachable_grasp(&tcp, &world_from_base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some(),
             in_grasp_start_view: {
                 let c = start.world_from_camera.inverse().transform_point3(a.position).as_vec3();
                 start.frame.intrinsics.project(c).is_some_and(|(u, v)| start.frame.intrinsics.contains(u, v))

@@ -27,8 +27,8 @@ struct EpisodeArgs {
     /// Seed of the run's random number generator (default: the scene's `simulation.seed`).
     #[arg(long)]
     seed: Option<u64>,
-    /// How G reaches apples (only `grasp-only` is built so far; the others are refused).
-    #[arg(long, value_enum, default_value = "grasp-only")]
+    /// How G reaches apples (`oracle` is not built yet and is refused).
+    #[arg(long, value_enum, default_value = "hpirc")]
     strategy: Strategy,
     /// Replace a procedural scene's tree and apple seeds by seeds derived from N.
     #[arg(long, value_name = "N")]
@@ -163,7 +163,7 @@ fn main() -> ExitCode {
         screenshot: None,
         frames: 60,
         size: (1280, 800),
-        episode: EpisodeArgs { seed: None, strategy: Strategy::GraspOnly, tree_seed: None, max_sim_time: None },
+        episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None },
     });
     match execute(command) {
         Ok(code) => code,
@@ -189,7 +189,7 @@ fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, 
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
     if let Command::View { episode, .. } | Command::Run { episode, .. } = &command
-        && episode.strategy != Strategy::GraspOnly
+        && episode.strategy == Strategy::Oracle
     {
         return Err(not_yet(&format!("--strategy {}", episode.strategy.name())));
     }

@@ -38,7 +38,7 @@ impl Strategy {
 pub struct RunOptions {
     /// Replaces the scene's `simulation.seed`.
     pub seed: Option<u64>,
-    /// Default `grasp-only`, the one strategy built so far.
+    /// Default `hpirc`, the paper's method.
     pub strategy: Option<Strategy>,
     /// Replaces the scene's `simulation.max_sim_time_s`.
     pub max_sim_time_s: Option<f64>,
@@ -63,7 +63,7 @@ impl SimSettings {
         let sim = &scene.spec.simulation;
         Self {
             seed: options.seed.unwrap_or(sim.seed),
-            strategy: options.strategy.unwrap_or(Strategy::GraspOnly),
+            strategy: options.strategy.unwrap_or(Strategy::Hpirc),
             timestep_s: sim.timestep_s,
             max_sim_time_s: options.max_sim_time_s.unwrap_or(sim.max_sim_time_s),
         }
@@ -197,9 +197,9 @@ pub enum Event {
     Edge { a: usize, b: usize, kind: &'static str, provenance: String },
     /// An approach could not be certified (or was revoked).
     NoApproach { node: usize, from: usize, reason: String },
-    /// G skipped a pose of its scan (its index in the scan): its last frame showed something in
-    /// the hand's way there.
-    ScanPoseSkipped { pose: usize },
+    /// An arm skipped a pose of its scan (its index in the scan): its last frame showed
+    /// something in the hand's way there.
+    ScanPoseSkipped { arm: &'static str, pose: usize },
     /// G started a move.
     MoveStarted { activity: GraspActivity, target: String },
     /// G's move ended other than as planned.
@@ -212,6 +212,16 @@ pub enum Event {
     Release { node: usize },
     /// An apple came to rest in the bin (picked) or elsewhere (fallen).
     Rest { apple: usize, in_bin: bool },
+    /// The search arm's state machine changed state.
+    SearchState { from: String, to: String },
+    /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):
+    /// `found`, or why not.
+    HpircView { node: usize, view: usize, iterations: usize, result: String },
+    /// S drew poses to look at the apple node from (Algorithm 4): how many, how many would see
+    /// it, how many S may take, and why the others were refused.
+    HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<crate::fsm::PoseRefused, usize> },
+    /// HPIRC is done with an apple node.
+    Hpirc { attempt: crate::fsm::Attempt },
     /// An apple node got its outcome.
     Outcome { node: usize, outcome: crate::graph::NodeOutcome },
 }

@@ -29,14 +29,14 @@ fn run_headless_json_prints_the_report() {
     }
     assert_eq!(report["scene"], "scenes/lab.ron");
     assert_eq!(report["seed"], 42);
-    assert_eq!(report["strategy"], "grasp-only", "the default strategy, the only one built yet");
+    assert_eq!(report["strategy"], "hpirc", "the default strategy, the paper's method");
     assert_eq!(report["apples_total"], 4);
     assert_eq!(report["ticks"], 120);
     assert!((report["sim_time_s"].as_f64().unwrap() - 2.0).abs() < 1e-9);
     assert_eq!(report["outcome"], "time_limit");
     assert_eq!(report["apples_picked"], 0, "two seconds are not enough to pick an apple");
     assert_eq!(report["apples_in_reach"], 4);
-    assert!(report["hpirc_attempts"].is_null(), "HPIRC is not built yet, so null");
+    assert_eq!(report["hpirc_attempts"], 0, "no blue apple is handed to S in two seconds");
     assert_eq!(report["state_time_s"]["SIMPLESCAN"].as_f64().map(|t| t > 1.0), Some(true));
     let labels: Vec<&str> = report["apples"].as_array().unwrap().iter().map(|a| a["label"].as_str().unwrap()).collect();
     assert_eq!(labels, ["A", "B", "C", "D"]);

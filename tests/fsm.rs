@@ -9,7 +9,6 @@ use bevy::prelude::*;
 use pomona::app::{headless_app, run_episode, step_ticks};
 use pomona::sim::{EpisodeStatus, RunOptions, Strategy};
 use pomona::fsm::{HarvestState, Harvester};
-use pomona::graph::AppleNode;
 use pomona::metrics::{Fate, Outcome};
 use pomona::scene::{default_assets_dir, load_scene_str};
 use pomona::world::Apple;
@@ -36,7 +35,7 @@ fn has_transition(history: &[HarvestState], from: HarvestState, to: HarvestState
 }
 
 #[test]
-fn lab_picks_a_and_b_and_leaves_c_and_d_blue() {
+fn lab_grasp_only_picks_a_and_b_and_leaves_c_and_d_outside_c() {
     let mut app = headless_app(common::scene("scenes/lab.ron"), grasp_only());
     let history = run_to_end(&mut app);
     for (from, to) in [
@@ -51,26 +50,31 @@ fn lab_picks_a_and_b_and_leaves_c_and_d_blue() {
     ] {
         assert!(has_transition(&history, from, to), "no {from:?} → {to:?} in {history:?}");
     }
-    assert_eq!(app.world().resource::<EpisodeStatus>().outcome, Some(Outcome::BlueApplesLeft));
+    assert_eq!(app.world().resource::<EpisodeStatus>().outcome, Some(Outcome::ApplesOutsideC));
     let mut picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
     picked.sort();
     assert_eq!(picked, vec![0, 1], "A and B rest in the bin");
+    // C and D are left with nodes outside C: G glimpses them under the curtain, but its own
+    // images never show a way in.
     let graph = app.world().resource::<pomona::sim::Graph>();
-    let blue: Vec<glam::DVec3> = graph.apples(AppleNode::Blue).into_iter().map(|n| graph.node(n).position).collect();
+    let start = app.world().resource::<Harvester>().grasp_node.unwrap();
+    let c = graph.connected_subgraph(start);
     let scene = common::scene("scenes/lab.ron");
-    assert_eq!(blue.len(), 2, "C and D stay blue");
     for (label, apple) in [("C", &scene.geometry.apples[2]), ("D", &scene.geometry.apples[3])] {
-        assert!(blue.iter().any(|b| b.distance(apple.position) < 0.02), "{label} is not among the blue nodes {blue:?}");
+        let node = graph.find_apple(apple.position, apple.radius).unwrap_or_else(|| panic!("{label} has no node"));
+        assert!(graph.is_pending(node) && !c.contains(&node), "{label}: {:?}", graph.node(node));
+        assert!(!graph.node(node).apple.as_ref().unwrap().certified, "{label} never had a certified approach");
     }
 }
 
 #[test]
-fn paper_sim_picks_a_and_leaves_b_blue() {
+fn paper_sim_grasp_only_picks_a_and_b() {
+    // B hangs behind the curtain's lower edge: G glimpses it below, and its own image certifies a
+    // way in from there.
     let report = run_episode(common::scene("scenes/paper_sim.ron"), grasp_only(), |_| {});
-    assert_eq!(report.outcome, Outcome::BlueApplesLeft);
+    assert_eq!(report.outcome, Outcome::Harvested);
     let picked: Vec<bool> = report.apples.iter().map(|a| a.picked).collect();
-    assert_eq!(picked, vec![true, false]);
-    assert_eq!(report.apples_detected_blue, Some(1));
+    assert_eq!(picked, vec![true, true]);
     assert!(report.path_length_m.unwrap() > 0.5);
     assert!(report.cycle_time_s.unwrap() > 0.0);
 }
@@ -117,29 +121,32 @@ fn two_runs_with_the_same_seed_report_the_same() {
 }
 
 #[test]
-fn the_paper_scenes_are_harvested_without_touching_wood_or_the_other_arm() {
-    for (path, picked) in [("scenes/lab.ron", vec![true, true, false, false]), ("scenes/paper_sim.ron", vec![true, false])] {
-        let report = run_episode(common::scene(path), grasp_only(), |_| {});
-        assert_eq!(report.apples.iter().map(|a| a.picked).collect::<Vec<_>>(), picked, "{path}: {:?}", report.apples);
+fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
+    // The lab's C and D are joined to C by HPIRC, from S's images; paper_sim's B G reaches itself.
+    for (path, joined) in [("scenes/lab.ron", 2), ("scenes/paper_sim.ron", 0)] {
+        let report = run_episode(common::scene(path), RunOptions::default(), |_| {});
+        assert_eq!(report.strategy, "hpirc");
+        assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
+        assert_eq!(report.outcome, Outcome::Harvested, "{path}");
+        assert_eq!(report.hpirc_successes, Some(joined), "{path}");
         assert_eq!(report.collisions, Some(0), "{path}: {:?}", report.contacts);
-        for kind in ["wood", "other_arm", "pedestal"] {
-            assert_eq!(report.contacts.by_touched.get(kind), None, "{path}: G touched {kind}: {:?}", report.contacts);
+        for (arm, contacts) in [("G", &report.contacts), ("S", &report.search_contacts)] {
+            for kind in ["wood", "other_arm"] {
+                assert_eq!(contacts.by_touched.get(kind), None, "{path}: {arm} touched {kind}: {contacts:?}");
+            }
         }
-        // The apples S alone saw wait for HPIRC, and say so.
-        for a in report.apples.iter().filter(|a| !a.picked) {
-            assert_eq!(a.outcome, Fate::NotAttempted, "{path}: {a:?}");
-            assert!(a.reason.contains("seen only by S"), "{path}: {a:?}");
-        }
+        let planning = report.planning_time_ms.as_ref().expect("HPIRC reports its planning time");
+        assert_eq!(planning.per_attempt.len() as u32, report.hpirc_attempts.unwrap(), "{path}");
     }
 }
 
 #[test]
 fn every_apple_of_procedural_orchards_is_accounted_for() {
     let orchard = common::scene("scenes/orchard.ron");
-    for tree_seed in [0, 4, 9] {
+    for (tree_seed, options) in [(0, grasp_only()), (4, grasp_only()), (9, grasp_only()), (4, RunOptions::default())] {
         let scene = Arc::new(orchard.with_tree_seed(tree_seed).unwrap());
-        let report = run_episode(scene, grasp_only(), |_| {});
-        let at = format!("tree seed {tree_seed}");
+        let report = run_episode(scene, options, |_| {});
+        let at = format!("tree seed {tree_seed}, {}", report.strategy);
         assert_eq!(report.apples.len(), report.apples_total, "{at}");
         let picked = report.apples.iter().filter(|a| a.picked).count();
         assert_eq!(Some(picked), report.apples_picked, "{at}");
@@ -148,7 +155,7 @@ fn every_apple_of_procedural_orchards_is_accounted_for() {
             assert_eq!(a.picked, a.outcome == Fate::Picked, "{at}: {a:?}");
             assert!(!a.reason.is_empty(), "{at}: no reason for {a:?}");
             // An apple the planner gave up on was one it had a node for.
-            if matches!(a.outcome, Fate::Unreachable | Fate::NoCertifiedApproach | Fate::GraspMissed | Fate::Gone) {
+            if matches!(a.outcome, Fate::Unreachable | Fate::NoCertifiedApproach | Fate::GraspMissed | Fate::Gone | Fate::HpircFailed) {
                 assert!(!a.nodes.is_empty(), "{at}: {a:?}");
             }
         }

@@ -77,8 +77,11 @@ fn lab_a_and_b_are_seen_by_g_c_and_d_only_by_s() {
     }
     for apple in &v[2..] {
         assert!(apple.1 < 0.1, "{apple:?} should be hidden from G");
-        assert!(apple.2 >= 0.5, "S should see {apple:?}");
     }
+    // From S's scan D hangs in front of C: S sees all of D and a part of C (HPIRC's poses see
+    // the rest).
+    assert!(v[3].2 >= 0.5, "S should see {:?}", v[3]);
+    assert!(v[2].2 >= 0.1, "S should see a part of {:?}", v[2]);
 }
 
 #[test]

@@ -1,13 +1,14 @@
-//! EXTEND: hands the blue apples to the search arm (HPIRC, the paper's Algorithm 1). HPIRC lands
-//! with its own issue; until then only `--strategy grasp-only` runs, and EXTEND ends the run with
-//! the blue apples left.
+//! EXTEND: C holds no red apple to plan to, so G waits for the search arm, which runs HPIRC
+//! (the paper's Algorithm 1) concurrently (`search`) on the apples not in C: the blue ones, and
+//! red ones G has no certified approach to. When a path joins one to C, back to CONTINUE; when
+//! none is left to try, the harvest is over. With `--strategy grasp-only` S connects nothing,
+//! and EXTEND ends the run with the apples outside C left.
 
 use bevy::prelude::*;
 
-use super::{HarvestState, conclude, on_enter_record};
-use crate::graph::AppleNode;
+use super::{HarvestState, Harvester, conclude, go, on_enter_record};
 use crate::metrics::Outcome;
-use crate::sim::{Graph, SimSystems};
+use crate::sim::{Graph, SimSettings, SimSystems, Strategy};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::Extend);
@@ -15,7 +16,16 @@ pub(super) fn plugin(app: &mut App) {
 }
 
 fn extend(world: &mut World) {
-    let blue = world.resource::<Graph>().apples(AppleNode::Blue).len();
-    let outcome = if blue > 0 { Outcome::BlueApplesLeft } else { Outcome::Harvested };
+    let from = world.resource::<Harvester>().grasp_node;
+    let graph = world.resource::<Graph>();
+    if from.is_some_and(|n| graph.plan(n).is_some()) {
+        return go(world, HarvestState::Continue);
+    }
+    let outside = super::search::unconnected_apples(world);
+    if world.resource::<SimSettings>().strategy == Strategy::Hpirc && !outside.is_empty() {
+        // S is at work on them; each ends joined to C or with the outcome `hpirc_failed`.
+        return;
+    }
+    let outcome = if outside.is_empty() { Outcome::Harvested } else { Outcome::ApplesOutsideC };
     conclude(world, outcome);
 }

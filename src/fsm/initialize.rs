@@ -19,7 +19,9 @@ fn initialize(world: &mut World) {
     };
     let start = world.resource_mut::<Graph>().add_position(tcp, Some(q));
     world.resource_mut::<Harvester>().grasp_node = Some(start);
-    let plan = ScanPlan::for_scene(world);
+    let mut plan = ScanPlan::for_scene(world);
+    // S looks before it moves: its first scan move is then checked against this frame.
+    plan.search_looked(super::look::search_looks(world));
     world.insert_resource(plan);
     go(world, HarvestState::SimpleScan);
 }

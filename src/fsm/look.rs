@@ -9,7 +9,7 @@ use petgraph::graph::NodeIndex;
 
 use super::{Harvester, arm, log, tick};
 use crate::graph::{Certificate, Corridor, NodeOutcome, Provenance};
-use crate::motion::grasp::reachable_pregrasp;
+use crate::motion::grasp::reachable_grasp;
 use crate::planning::approach::{Hand, NoApproach, plan_approach, seen_in_the_way};
 use crate::planning::free_space::{DepthView, pixels_within};
 use crate::robot::{Arm, GRASP_TOLERANCE_M};
@@ -34,7 +34,8 @@ pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: D
         .collect()
 }
 
-/// `role`'s camera frame from where it stands, with the robot's own geometry masked out.
+/// `role`'s camera frame from where it stands, with the robot's own geometry masked out. S's
+/// frames are also kept in [`SearchFrames`].
 pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     let mut shot = capture(world, role, None);
     let bin = world.resource::<CurrentScene>().0.spec.bin.clone();
@@ -42,8 +43,22 @@ pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
     let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();
     log(world, Event::Frame { camera: role.name(), frame: shot.index, detections });
+    if role == ArmRole::Search {
+        let mut frames = world.resource_mut::<SearchFrames>();
+        if frames.0.len() == SEARCH_FRAMES_KEPT {
+            frames.0.remove(0);
+        }
+        frames.0.push(shot.clone());
+    }
     shot
 }
+
+/// How many of S's latest frames S keeps to certify its own moves.
+const SEARCH_FRAMES_KEPT: usize = 12;
+
+/// S's latest frames, oldest first: the space they show free is where S may move.
+#[derive(Resource, Debug, Default)]
+pub(super) struct SearchFrames(pub Vec<Capture>);
 
 /// The approach G could take from where it stands to a detection in `shot`, G's own frame,
 /// certified in that frame (its own blob, and the pixels on its sphere, do not block it).
@@ -53,7 +68,7 @@ pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection)
     let plain = depth_view(shot);
     let mut own = pixels_within(&plain, d.center, d.radius + OWN_SURFACE_TOLERANCE_M);
     own.extend(&d.blob);
-    with_grasp_view(world, shot, &own, |view, hand, g| plan_approach(view, step, d.center, d.radius, hand, &g.world_from_tcp, &g.q, certificate))
+    with_arm_view(world, ArmRole::Grasp, shot, &own, |view, hand, g| plan_approach(view, step, d.center, d.radius, hand, &g.world_from_tcp, &g.q, certificate))
 }
 
 /// A pixel belongs to the target apple when its point lies within the detected sphere grown by
@@ -62,7 +77,7 @@ pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection)
 const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
 
 /// `shot` as a depth view, nothing ignored.
-fn depth_view(shot: &Capture) -> DepthView<'_> {
+pub(super) fn depth_view(shot: &Capture) -> DepthView<'_> {
     DepthView {
         depth: &shot.frame.depth,
         intrinsics: shot.frame.intrinsics,
@@ -73,21 +88,28 @@ fn depth_view(shot: &Capture) -> DepthView<'_> {
     }
 }
 
-/// Runs `f` with G's hand, G itself, and `shot` (G's own frame) as a depth view in which G's
-/// own hand and the pixels `also_ignore` do not block.
-fn with_grasp_view<R>(world: &mut World, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
+/// Runs `f` with `role`'s hand, the arm itself, and `shot` (that arm's own frame) as a depth
+/// view in which the arm's own hand and the pixels `also_ignore` do not block.
+pub(super) fn with_arm_view<R>(world: &mut World, role: ArmRole, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
+    with_hand(world, role, |hand, a| {
+        let mut ignore = own_hand_pixels(hand, &a.q, shot);
+        for &i in also_ignore {
+            ignore[i as usize] = true;
+        }
+        let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
+        f(&view, hand, a)
+    })
+}
+
+/// Runs `f` with `role`'s hand (from its URDF, with the scene's margin) and the arm itself.
+pub(super) fn with_hand<R>(world: &mut World, role: ArmRole, f: impl FnOnce(&Hand, &Arm) -> R) -> R {
     let margin = world.resource::<CurrentScene>().0.spec.planning.margin_m;
-    let g = arm(world, ArmRole::Grasp);
-    let tip = g.model.link(&g.tcp.chain.tip).expect("the TCP link exists");
-    let hand_links = g.model.hand_links(tip);
-    let extent = hand_extent(&g.model, tip);
-    let hand = Hand { kin: &g.tcp, model: &g.model, world_from_base: g.world_from_base, extent: &extent, hand_links: &hand_links, margin };
-    let mut ignore = own_hand_pixels(&hand, &g.q, shot);
-    for &i in also_ignore {
-        ignore[i as usize] = true;
-    }
-    let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
-    f(&view, &hand, &g)
+    let a = arm(world, role);
+    let tip = a.model.link(&a.tcp.chain.tip).expect("the TCP link exists");
+    let hand_links = a.model.hand_links(tip);
+    let extent = hand_extent(&a.model, tip);
+    let hand = Hand { kin: &a.tcp, model: &a.model, world_from_base: a.world_from_base, extent: &extent, hand_links: &hand_links, margin };
+    f(&hand, &a)
 }
 
 /// The pixels of G's own frame that show G's own hand (its fingers reach into the view): the
@@ -112,10 +134,11 @@ fn own_hand_pixels(hand: &Hand, q: &[f64], shot: &Capture) -> Vec<bool> {
     own.hit.iter().map(|&h| h != NO_HIT).collect()
 }
 
-/// Whether G can reach a pre-grasp pose in front of an apple at all: its configuration space.
+/// Whether G can reach a pre-grasp pose in front of an apple and the grasp there at all: its
+/// configuration space.
 fn in_grasp_space(world: &mut World, center: DVec3, radius: f64) -> bool {
     let g = arm(world, ArmRole::Grasp);
-    reachable_pregrasp(&g.tcp, &g.world_from_base, center, radius, &g.q).is_some()
+    reachable_grasp(&g.tcp, &g.world_from_base, center, radius, &g.q).is_some()
 }
 
 /// How an approach that could not be certified is filed.
@@ -213,18 +236,18 @@ pub(super) fn vantage_joints(world: &mut World, shot: &Capture, target: DVec3) -
         }
         let pose = crate::motion::scan::look_pose(at, u);
         let goal = camera.solve_nearest(&(base.inverse() * pose), &q).ok()?;
-        move_looks_clear(world, shot, &goal).then_some(goal)
+        move_looks_clear(world, ArmRole::Grasp, shot, &goal).then_some(goal)
     })
 }
 
-/// Whether G's joint move from where it stands to `goal` looks clear: its arm keeps off its
-/// own pedestal, and `shot` (G's frame where it stands) shows nothing in the hand's way at
+/// Whether `role`'s joint move from where it stands to `goal` looks clear: the arm keeps off
+/// its own pedestal, and `shot` (its own frame where it stands) shows nothing in the hand's way at
 /// [`MOVE_SAMPLES`] joint states along it. This is no certificate (the image does not see
 /// everywhere the arm goes); it keeps exploring moves out of what the image does show.
-pub(super) fn move_looks_clear(world: &mut World, shot: &Capture, goal: &[f64]) -> bool {
+pub(super) fn move_looks_clear(world: &mut World, role: ArmRole, shot: &Capture, goal: &[f64]) -> bool {
     use crate::robot::kinematics::link_poses;
     use crate::scene::layout::PEDESTAL_HALF_WIDTH;
-    with_grasp_view(world, shot, &[], |view, hand, g| {
+    with_arm_view(world, role, shot, &[], |view, hand, g| {
         let base = g.world_from_base.translation;
         let clear_of_pedestal = |q: &[f64]| {
             link_poses(&g.model, q).iter().map(|p| g.world_from_base.transform_point3(p.translation)).all(|o| {
@@ -238,8 +261,15 @@ pub(super) fn move_looks_clear(world: &mut World, shot: &Capture, goal: &[f64]) 
 }
 
 /// S looks: blue nodes for apples in G's space that nobody has seen yet.
-pub(super) fn search_looks(world: &mut World) {
+pub(super) fn search_looks(world: &mut World) -> Capture {
     let shot = look(world, ArmRole::Search);
+    search_saw(world, &shot);
+    shot
+}
+
+/// What S makes of its frame `shot`: blue nodes for apples in G's space nobody has seen yet;
+/// known apples are refined.
+pub(super) fn search_saw(world: &mut World, shot: &Capture) {
     for d in &shot.detections {
         if !in_grasp_space(world, d.center, d.radius) {
             continue;

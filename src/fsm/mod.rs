@@ -14,6 +14,7 @@ mod look;
 mod moves;
 mod plan;
 mod reach_grab;
+mod search;
 mod simple_scan;
 mod to_apple;
 
@@ -30,11 +31,13 @@ use crate::scene::ArmRole;
 use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::mask_own_geometry;
+pub use search::{Attempt, PoseRefused, SearchArm, SearchState, TreeSnapshot};
 
 pub fn plugin(app: &mut App) {
     app.init_state::<HarvestState>()
         .init_resource::<Harvester>()
         .init_resource::<moves::GraspMoves>()
+        .init_resource::<look::SearchFrames>()
         .add_plugins((
             initialize::plugin,
             simple_scan::plugin,
@@ -44,6 +47,7 @@ pub fn plugin(app: &mut App) {
             reach_grab::plugin,
             drop::plugin,
             extend::plugin,
+            search::plugin,
         ))
         .add_systems(FixedUpdate, (account_tick, apply_state_transition).chain().in_set(SimSystems::Record));
 }

@@ -101,6 +101,10 @@ pub(super) fn drive(world: &mut World) -> Drive {
     if status == MoveStatus::Moving {
         return Drive::Busy;
     }
+    // The arms never move at once: G's next move waits while S moves.
+    if *arm(world, ArmRole::Search).status() == MoveStatus::Moving {
+        return Drive::Busy;
+    }
     let mut moves = world.resource_mut::<GraspMoves>();
     if std::mem::take(&mut moves.started)
         && let MoveStatus::Failed(e) = status

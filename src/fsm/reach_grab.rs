@@ -1,7 +1,8 @@
 //! REACHGRAB: G first looks at the target apple from its parent node to confirm it is there; if
 //! it is not, the node turns green and the machine goes to CONTINUE. If it is, the approach is
-//! certified again in this fresh image, and G enters the corridor and travels it to the
-//! pre-grasp point. Then open-loop visual servoing: re-detect, halve the distance along the
+//! certified again in this fresh image (or, where HPIRC joined the apple and G stands at its
+//! pre-grasp point, too near for its own image, S's certificate stands), and G enters the
+//! corridor and travels it to the pre-grasp point. Then open-loop visual servoing: re-detect, halve the distance along the
 //! corridor's axis, repeat; and close the gripper on the apple. A grasp that misses goes back out
 //! the way it came; the node stays red and may be tried again.
 
@@ -12,7 +13,7 @@ use petgraph::graph::NodeIndex;
 use super::look::{certify_approach, look, why_not};
 use super::moves::{Drive, GraspMoves, Target, drive};
 use super::{HarvestState, Harvester, arm, go, log, on_enter_record};
-use crate::graph::{Corridor, NodeKind, NodeOutcome};
+use crate::graph::{Corridor, EdgeKind, NodeKind, NodeOutcome};
 use crate::robot::{Gripper, GripperCommand};
 use crate::scene::ArmRole;
 use crate::sim::{Event, GraspActivity, Graph, SimSystems};
@@ -76,7 +77,13 @@ fn reach(world: &mut World) {
             let Some(d) = nearest(&shot.detections, expected, expected_radius).cloned() else {
                 return finish(world, target, NodeOutcome::Gone);
             };
-            match certify_approach(world, &shot, &d) {
+            // An approach HPIRC certified in S's image ends where G stands: G's own frame, taken
+            // from its pre-grasp point, sees the apple too near to certify it again.
+            let from_search = match world.resource::<Graph>().edge(parent, target).map(|e| &e.kind) {
+                Some(EdgeKind::Visibility { approach: Some(c) }) if c.certificate.camera == ArmRole::Search.name() => Some(c.clone()),
+                _ => None,
+            };
+            match certify_approach(world, &shot, &d).or_else(|e| from_search.ok_or(e)) {
                 Err(e) => {
                     world.resource_mut::<Graph>().revoke_approach(parent, target, why_not(&e));
                     log(world, Event::NoApproach { node: target.index(), from: parent.index(), reason: e.to_string() });

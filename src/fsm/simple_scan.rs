@@ -28,7 +28,7 @@ struct ArmScan {
     aside: Option<Aside>,
     looks: Vec<Vec<f64>>,
     vantaged: Vec<glam::DVec3>,
-    /// G only: its last frame at a scan node, against which its next scan move is checked.
+    /// Its last frame at a scan pose, against which its next scan move is checked.
     last_shot: Option<crate::sensing::Capture>,
 }
 
@@ -78,6 +78,11 @@ impl ScanPlan {
         plan
     }
 
+    /// S's frame from where it stands, against which its next scan move is checked.
+    pub(super) fn search_looked(&mut self, shot: crate::sensing::Capture) {
+        self.search.last_shot = Some(shot);
+    }
+
     fn arm_mut(&mut self, role: ArmRole) -> &mut ArmScan {
         match role {
             ArmRole::Grasp => &mut self.grasp,
@@ -99,7 +104,10 @@ fn scan_step(world: &mut World) {
         if std::mem::take(&mut state.moving) {
             match role {
                 ArmRole::Grasp => grasp_arrived(world),
-                ArmRole::Search => search_looks(world),
+                ArmRole::Search => {
+                    let shot = search_looks(world);
+                    world.resource_mut::<ScanPlan>().search_looked(shot);
+                }
             }
         }
         if role == ArmRole::Grasp && grasp_aside(world) {
@@ -111,15 +119,19 @@ fn scan_step(world: &mut World) {
         if state.next < state.targets.len() {
             let target = state.targets[state.next].clone();
             state.next += 1;
-            if role == ArmRole::Grasp
-                && let Some(shot) = state.last_shot.take()
-            {
-                let clear = move_looks_clear(world, &shot, &target);
+            if let Some(shot) = state.last_shot.take() {
+                // S's moves are taken only where its own frames showed them free; G's scan
+                // explores, vetoed only by what its last frame shows in the hand's way.
+                let clear = match role {
+                    ArmRole::Grasp => move_looks_clear(world, role, &shot, &target),
+                    ArmRole::Search => super::search::search_move_seen_free(world, &target),
+                };
                 let mut plan = world.resource_mut::<ScanPlan>();
-                plan.grasp.last_shot = Some(shot);
+                let state = plan.arm_mut(role);
+                state.last_shot = Some(shot);
                 if !clear {
-                    let pose = plan.grasp.next - 1;
-                    log(world, Event::ScanPoseSkipped { pose });
+                    let pose = state.next - 1;
+                    log(world, Event::ScanPoseSkipped { arm: role.name(), pose });
                     done = false;
                     continue;
                 }
@@ -129,7 +141,14 @@ fn scan_step(world: &mut World) {
             state.moving = true;
             done = false;
             // Scan targets were solved within the joint limits, so the move starts.
-            let _ = arm(world, role).move_joints(&target);
+            match role {
+                ArmRole::Grasp => {
+                    let _ = arm(world, role).move_joints(&target);
+                }
+                ArmRole::Search => {
+                    super::search::move_search(world, &target);
+                }
+            }
             if role == ArmRole::Grasp {
                 *world.resource_mut::<GraspActivity>() = GraspActivity::Scan;
             }

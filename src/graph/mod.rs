@@ -44,6 +44,8 @@ pub enum NodeOutcome {
     NoCertifiedApproach { reason: String },
     /// The gripper closed on nothing this many times.
     GraspMissed { attempts: u32 },
+    /// HPIRC found no path to it from C within its budget (views grown in, iterations spent).
+    HpircFailed { views: usize, iterations: usize, reason: String },
 }
 
 /// The apple side of a node's history: kept when the node turns green, for the reports.
@@ -306,6 +308,17 @@ impl HarvestGraph {
         }
         self.set_edge(from, n, EdgeKind::Visibility { approach }, EdgeKind::Visibility { approach: None });
         n
+    }
+
+    /// HPIRC joined an apple to C: a visibility edge from the way-point `from` (the pre-grasp
+    /// point), with the approach an image of S certified; the apple turns red.
+    pub fn join_apple(&mut self, from: NodeIndex, apple: NodeIndex, approach: Corridor) {
+        self.promote_to_red(apple);
+        if let Some(record) = self.graph[apple].apple.as_mut() {
+            record.certified = true;
+            record.blocked = None;
+        }
+        self.set_edge(from, apple, EdgeKind::Visibility { approach: Some(approach) }, EdgeKind::Visibility { approach: None });
     }
 
     /// S sees an apple: a new blue node if no node has it yet; a known node is refined and keeps

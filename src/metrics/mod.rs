@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 pub enum Outcome {
     /// No apple is left in the graph: every one found was picked or given up.
     Harvested,
-    /// G picked all it could reach in C; blue apples remain for HPIRC (EXTEND).
-    BlueApplesLeft,
+    /// G picked all it could reach in C; apples outside C remain (blue ones, or red ones with no
+    /// certified approach) that no strategy at work will join to C: `grasp-only` reached EXTEND.
+    ApplesOutsideC,
     /// The scene's `max_sim_time_s` (or `--max-sim-time`) ran out.
     TimeLimit,
 }
@@ -26,7 +27,7 @@ impl Outcome {
     pub fn name(self) -> &'static str {
         match self {
             Outcome::Harvested => "harvested",
-            Outcome::BlueApplesLeft => "blue_apples_left",
+            Outcome::ApplesOutsideC => "apples_outside_c",
             Outcome::TimeLimit => "time_limit",
         }
     }
@@ -58,6 +59,8 @@ pub struct RunReport {
     pub collisions: Option<u32>,
     /// G's contacts (ground truth), broken down.
     pub contacts: ContactCounts,
+    /// S's contacts (ground truth), broken down the same way, all under the activity `search`.
+    pub search_contacts: ContactCounts,
     /// Red apple nodes that had a certified approach (were in C) at some time.
     pub apples_red_in_c: usize,
     pub sim_time_s: f64,
@@ -110,6 +113,8 @@ pub enum Fate {
     Unreachable,
     NoCertifiedApproach,
     GraspMissed,
+    /// HPIRC found no path to it within its budget.
+    HpircFailed,
     KnockedOff,
     DroppedOutsideBin,
     NotAttempted,
@@ -131,7 +136,7 @@ pub struct NodeReport {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AppleOutcome {
     pub label: Option<String>,
-    /// G could reach a pre-grasp pose in front of it.
+    /// G could reach a pre-grasp pose in front of it and the grasp there.
     pub in_reach: bool,
     /// Its centre is in the field of view of G's start camera.
     pub in_grasp_start_view: bool,
@@ -167,7 +172,13 @@ impl fmt::Display for RunReport {
         }
         let fates: Vec<String> = fates.iter().map(|(k, n)| format!("{n} {}", serde_json::to_value(k).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default())).collect();
         writeln!(f, "apples    {}", fates.join(", "))?;
+        if let (Some(attempts), Some(successes)) = (self.hpirc_attempts, self.hpirc_successes) {
+            let ms = self.planning_time_ms.as_ref().map_or(0.0, |p| p.total);
+            writeln!(f, "hpirc     {successes} of {attempts} blue apples joined to C, {ms:.0} ms planning (CPU)")?;
+        }
         writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
+        let s_wood = self.search_contacts.by_touched.get("wood").copied().unwrap_or(0);
+        writeln!(f, "contacts  {} of S ({s_wood} with wood)", self.search_contacts.total)?;
         writeln!(f, "time      {:.2} s simulated in {} ticks, {:.2} s wall", self.sim_time_s, self.ticks, self.wall_time_s)?;
         write!(f, "outcome   {}", self.outcome.name())
     }

@@ -22,12 +22,15 @@ pub fn pregrasp_pose(world_from_base: &DAffine3, center: DVec3, radius: f64, rol
     Some(DAffine3::from_mat3_translation(frame.matrix3 * roll, position))
 }
 
-/// The first roll (0, 90°, 180°, 270°) at which IK reaches the pre-grasp pose, with the joints
-/// (nearest `near`); `None` if no roll does.
-pub fn reachable_pregrasp(tcp: &ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, near: &[f64]) -> Option<(DAffine3, Vec<f64>)> {
+/// The first roll (0, 90°, 180°, 270°) at which IK reaches both the pre-grasp pose and the grasp
+/// (the TCP at the apple's centre, turned the same way), with the joints at the pre-grasp pose
+/// (nearest `near`); `None` if no roll does. An apple is in G's reach when this finds one.
+pub fn reachable_grasp(tcp: &ArmKinematics, world_from_base: &DAffine3, center: DVec3, radius: f64, near: &[f64]) -> Option<(DAffine3, Vec<f64>)> {
     let base_from_world = world_from_base.inverse();
     (0..4).find_map(|k| {
         let pose = pregrasp_pose(world_from_base, center, radius, k)?;
-        tcp.solve_nearest(&(base_from_world * pose), near).ok().map(|q| (pose, q))
+        let q = tcp.solve_nearest(&(base_from_world * pose), near).ok()?;
+        let grasp = DAffine3 { translation: center, ..pose };
+        tcp.solve_nearest(&(base_from_world * grasp), &q).ok().map(|_| (pose, q))
     })
 }

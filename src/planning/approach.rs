@@ -129,8 +129,7 @@ fn corridor(view: &DepthView, step: f64, camera: DVec3, center: DVec3, radius: f
             .map_err(|(_, why)| NoApproach::Blocked { at: p.to_array(), from_camera_m: p.distance(camera), why })
     };
     let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
-    // The grasp: on until the TCP reaches the apple's centre.
-    segment_points(pregrasp, center, step).try_for_each(free)?;
+    grasp_free(view, step, center, pregrasp, frame, hand)?;
     // Back along the corridor's line to the point nearest the camera.
     let nearest = (pregrasp - camera).dot(direction).max(0.0);
     let steps = (nearest / step).ceil() as usize;
@@ -166,36 +165,68 @@ pub fn seen_in_the_way(view: &DepthView, hand: &Hand, tcps: impl IntoIterator<It
 /// `from_tcp`, slerped) and the corridor on to the grasp point as a straight move does: each IK
 /// solution nearest the last, with no jump, and the arm behind the hand throughout the corridor.
 fn joints_along(hand: &Hand, from_tcp: &DAffine3, from_joints: &[f64], frame: DMat3, start: DVec3, pregrasp: DVec3, grasp: DVec3) -> Result<(Vec<f64>, Vec<f64>), NoApproach> {
-    let base_from_world = hand.world_from_base.inverse();
     let from_rotation = glam::DQuat::from_mat3(&from_tcp.matrix3);
     let to_rotation = glam::DQuat::from_mat3(&frame);
+    let entry: Vec<DAffine3> = (1..=IK_SAMPLES)
+        .map(|i| {
+            let s = i as f64 / IK_SAMPLES as f64;
+            DAffine3::from_rotation_translation(from_rotation.slerp(to_rotation, s), from_tcp.translation.lerp(start, s))
+        })
+        .collect();
+    let entered = track(hand, from_joints, &entry, |_, _| Ok(()))?;
+    let at = |p: DVec3| DAffine3::from_mat3_translation(frame, p);
+    let corridor: Vec<DAffine3> = (0..=IK_SAMPLES).map(|i| at(start.lerp(pregrasp, i as f64 / IK_SAMPLES as f64))).collect();
+    let behind = |q: &[f64], pose: &DAffine3| arm_behind_hand(hand, q, pose);
+    let along = track(hand, entered.last().expect("samples"), &corridor, behind)?;
+    let grasp_poses: Vec<DAffine3> = (1..=IK_SAMPLES / 4).map(|i| at(pregrasp.lerp(grasp, i as f64 / (IK_SAMPLES / 4) as f64))).collect();
+    track(hand, along.last().expect("samples"), &grasp_poses, behind)?;
+    Ok((along[0].clone(), along.last().expect("samples").clone()))
+}
+
+/// The joints that follow the TCP poses `poses` (world) in turn from `from_joints`, as a move
+/// through them does: each IK solution nearest the last, none jumping by more than
+/// [`MAX_JOINT_STEP_RAD`], and each passing `check` (joints, pose).
+pub fn track(hand: &Hand, from_joints: &[f64], poses: &[DAffine3], check: impl Fn(&[f64], &DAffine3) -> Result<(), NoApproach>) -> Result<Vec<Vec<f64>>, NoApproach> {
+    let base_from_world = hand.world_from_base.inverse();
     let mut q = from_joints.to_vec();
-    let mut follow = |pose: DAffine3, check_arm: bool| -> Result<Vec<f64>, NoApproach> {
-        let next = hand.kin.solve_nearest(&(base_from_world * pose), &q).map_err(|e| NoApproach::Unreachable { at: pose.translation.to_array(), reason: e.to_string() })?;
+    let mut joints = Vec::with_capacity(poses.len());
+    for pose in poses {
+        let next = hand.kin.solve_nearest(&(base_from_world * *pose), &q).map_err(|e| NoApproach::Unreachable { at: pose.translation.to_array(), reason: e.to_string() })?;
         if let Some(jump) = next.iter().zip(&q).map(|(a, b)| (a - b).abs()).find(|d| *d > MAX_JOINT_STEP_RAD) {
             return Err(NoApproach::Unreachable { at: pose.translation.to_array(), reason: format!("the IK solution jumps by {jump:.2} rad") });
         }
-        if check_arm {
-            arm_behind_hand(hand, &next, &pose)?;
-        }
+        check(&next, pose)?;
         q = next;
-        Ok(q.clone())
-    };
-    for i in 1..=IK_SAMPLES {
-        let s = i as f64 / IK_SAMPLES as f64;
-        let rotation = from_rotation.slerp(to_rotation, s);
-        follow(DAffine3::from_rotation_translation(rotation, from_tcp.translation.lerp(start, s)), false)?;
+        joints.push(q.clone());
     }
-    let start_joints = follow(DAffine3::from_mat3_translation(frame, start), true)?;
-    let mut pregrasp_joints = start_joints.clone();
-    for i in 1..=IK_SAMPLES {
-        let at = start.lerp(pregrasp, i as f64 / IK_SAMPLES as f64);
-        pregrasp_joints = follow(DAffine3::from_mat3_translation(frame, at), true)?;
+    Ok(joints)
+}
+
+/// Whether `view` shows the grasp free: the hand's profile at `frame` at every point from the
+/// pre-grasp point on until the TCP reaches the apple's centre.
+pub fn grasp_free(view: &DepthView, step: f64, center: DVec3, pregrasp: DVec3, frame: DMat3, hand: &Hand) -> Result<(), NoApproach> {
+    let camera = view.camera_from_world.inverse().translation;
+    segment_points(pregrasp, center, step).try_for_each(|p| {
+        check_balls(hand.profile_at(&DAffine3::from_mat3_translation(frame, p)), view)
+            .map_err(|(_, why)| NoApproach::Blocked { at: p.to_array(), from_camera_m: p.distance(camera), why })
+    })
+}
+
+/// The forearm and wrist do not lead the hand: the joints from the elbow (the third moving joint)
+/// up to the last one, which turns the hand itself, lie behind the TCP along its axis (the z axis
+/// at `tcp`). Where G travels between way-points its shoulder and upper arm may stand anywhere,
+/// and its elbow beside the hand; what follows the hand must not go ahead of it.
+pub fn forearm_behind_hand(hand: &Hand, q: &[f64], tcp: &DAffine3) -> Result<(), NoApproach> {
+    let axis = tcp.matrix3.z_axis;
+    let origins = hand.kin.chain.joint_origins(q);
+    let trailing = origins.len().saturating_sub(1);
+    for (joint, origin) in origins.iter().enumerate().take(trailing).skip(2) {
+        let origin = hand.world_from_base.transform_point3(*origin);
+        if (origin - tcp.translation).dot(axis) > 0.0 {
+            return Err(NoApproach::ForearmAhead { at: tcp.translation.to_array(), link: hand.kin.chain.joint_names[joint].clone() });
+        }
     }
-    for i in 1..=IK_SAMPLES / 4 {
-        follow(DAffine3::from_mat3_translation(frame, pregrasp.lerp(grasp, i as f64 / (IK_SAMPLES / 4) as f64)), true)?;
-    }
-    Ok((start_joints, pregrasp_joints))
+    Ok(())
 }
 
 /// Every link origin outside the hand lies behind the hand's back along the approach axis (the

@@ -4,4 +4,5 @@
 
 pub mod approach;
 pub mod free_space;
+pub mod hpirc;
 pub mod rrt;

@@ -57,10 +57,20 @@ impl<S: Clone, const D: usize> Tree<S, D> {
         &self.parents
     }
 
+    /// Another root: a tree with several roots is a forest, grown as one (HPIRC roots τa at
+    /// every node of C). Returns its index.
+    pub fn add_root<P: Space<D, State = S>>(&mut self, space: &P, root: S) -> usize {
+        self.push(space, root, None)
+    }
+
     fn add<P: Space<D, State = S>>(&mut self, space: &P, state: S, parent: usize) -> usize {
+        self.push(space, state, Some(parent))
+    }
+
+    fn push<P: Space<D, State = S>>(&mut self, space: &P, state: S, parent: Option<usize>) -> usize {
         self.index.add(&space.point(&state), self.states.len() as u64);
         self.states.push(state);
-        self.parents.push(Some(parent));
+        self.parents.push(parent);
         self.states.len() - 1
     }
 
@@ -79,11 +89,11 @@ impl<S: Clone, const D: usize> Tree<S, D> {
         best.0
     }
 
-    /// The states from node `i` up to the root.
-    fn to_root(&self, mut i: usize) -> Vec<S> {
-        let mut path = vec![self.states[i].clone()];
+    /// The indices of the nodes from `i` up to its root.
+    pub fn to_root(&self, mut i: usize) -> Vec<usize> {
+        let mut path = vec![i];
         while let Some(p) = self.parents[i] {
-            path.push(self.states[p].clone());
+            path.push(p);
             i = p;
         }
         path
@@ -156,10 +166,45 @@ pub fn rrt_connect<const D: usize, P: Space<D>>(space: &P, start: &mut Tree<P::S
     if !space.state_free(&goal.states[0]) {
         return Err(Failure::GoalNotFree);
     }
+    match grow(space, start, goal, params, rng) {
+        Some(meeting) => Ok(Solution { path: meeting.path(start, goal), iterations: meeting.iterations }),
+        None => Err(Failure::BudgetExhausted { iterations: params.max_iterations }),
+    }
+}
+
+/// Where two trees met: node `start_node` of the start tree coincides with node `goal_node` of
+/// the goal tree, after `iterations` samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Meeting {
+    pub start_node: usize,
+    pub goal_node: usize,
+    pub iterations: usize,
+}
+
+impl Meeting {
+    /// The node indices from a root of `start` to the meeting point, then on to a root of `goal`
+    /// (the meeting point once, as a node of `start`).
+    pub fn nodes<S: Clone, const D: usize>(&self, start: &Tree<S, D>, goal: &Tree<S, D>) -> (Vec<usize>, Vec<usize>) {
+        let mut from_start = start.to_root(self.start_node);
+        from_start.reverse();
+        (from_start, goal.to_root(self.goal_node).into_iter().skip(1).collect())
+    }
+
+    /// The states from a root of `start` through the meeting point to a root of `goal`.
+    pub fn path<S: Clone, const D: usize>(&self, start: &Tree<S, D>, goal: &Tree<S, D>) -> Vec<S> {
+        let (a, b) = self.nodes(start, goal);
+        a.iter().map(|&i| start.states[i].clone()).chain(b.iter().map(|&j| goal.states[j].clone())).collect()
+    }
+}
+
+/// RRT-Connect's loop without the checks of the roots: grows two kept trees (or forests) towards
+/// each other for at most `params.max_iterations` samples, in whatever space they are grown in
+/// now. HPIRC calls it once per view, each view a new space, on the same trees.
+pub fn grow<const D: usize, P: Space<D>>(space: &P, start: &mut Tree<P::State, D>, goal: &mut Tree<P::State, D>, params: Params, rng: &mut impl Rng) -> Option<Meeting> {
     // Trees already touching (a previous call's, or start and goal in sight of each other).
     let s0 = start.states[start.len() - 1].clone();
     if let Extend::Reached(j) = connect(space, goal, &s0, params.epsilon) {
-        return Ok(Solution { path: joined(start, start.len() - 1, goal, j), iterations: 0 });
+        return Some(Meeting { start_node: start.len() - 1, goal_node: j, iterations: 0 });
     }
     for k in 1..=params.max_iterations {
         // Alternate which tree extends, as the algorithm swaps them each iteration.
@@ -172,20 +217,11 @@ pub fn rrt_connect<const D: usize, P: Space<D>>(space: &P, start: &mut Tree<P::S
         };
         let q_new = a.states[new].clone();
         if let Extend::Reached(j) = connect(space, b, &q_new, params.epsilon) {
-            let path = if from_start { joined(a, new, b, j) } else { joined(b, j, a, new) };
-            return Ok(Solution { path, iterations: k });
+            let (start_node, goal_node) = if from_start { (new, j) } else { (j, new) };
+            return Some(Meeting { start_node, goal_node, iterations: k });
         }
     }
-    Err(Failure::BudgetExhausted { iterations: params.max_iterations })
-}
-
-/// The path from `start`'s root through its node `i`, which coincides with `goal`'s node `j`, to
-/// `goal`'s root.
-fn joined<S: Clone, const D: usize>(start: &Tree<S, D>, i: usize, goal: &Tree<S, D>, j: usize) -> Vec<S> {
-    let mut path = start.to_root(i);
-    path.reverse();
-    path.extend(goal.to_root(j).into_iter().skip(1));
-    path
+    None
 }
 
 /// Shortcutting: `attempts` times, picks two states of the path at random and, where the

@@ -72,6 +72,28 @@ impl Chain {
         pose
     }
 
+    /// Where each moving joint is, in the root frame, at joint positions `q`.
+    pub fn joint_origins(&self, q: &[f64]) -> Vec<DVec3> {
+        let mut pose = DAffine3::IDENTITY;
+        let mut origins = Vec::with_capacity(q.len());
+        let mut qi = q.iter();
+        for (origin, axis, kind) in &self.steps {
+            pose *= *origin;
+            match kind {
+                JointKind::Revolute | JointKind::Continuous => {
+                    origins.push(pose.translation);
+                    pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0));
+                }
+                JointKind::Prismatic => {
+                    origins.push(pose.translation);
+                    pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0));
+                }
+                JointKind::Fixed => {}
+            }
+        }
+        origins
+    }
+
     /// The tip pose and the geometric Jacobian (rows: linear x y z, angular x y z) at `q`.
     fn jacobian(&self, q: &[f64]) -> (DAffine3, Vec<[f64; 6]>) {
         let mut pose = DAffine3::IDENTITY;
@@ -140,6 +162,8 @@ pub struct ProfileDisc {
     pub radius: f64,
     /// How far ahead of the tip the shape reaches along the axis (negative: behind it).
     pub front: f64,
+    /// How far ahead of the tip its rear lies (negative: behind it).
+    pub back: f64,
 }
 
 /// How far a hand (see [`RobotModel::hand_links`]) reaches around its tip, from its collision
@@ -154,6 +178,24 @@ pub struct HandExtent {
     /// collision shape (bounding the shape's projection across the axis), leaving out discs
     /// inside others; so slim fingers are not treated as wide as the camera on every side.
     pub profile: Vec<ProfileDisc>,
+}
+
+impl HandExtent {
+    /// Balls (tip frame centre, radius) that hold the whole hand, whichever way it moves: each
+    /// profile disc's cylinder, from its back to its front, covered by balls at most the disc's
+    /// radius apart along the axis, each reaching the cylinder's rim halfway to the next.
+    pub fn balls(&self) -> Vec<(DVec3, f64)> {
+        self.profile
+            .iter()
+            .flat_map(|d| {
+                let length = (d.front - d.back).max(0.0);
+                let n = ((length / d.radius.max(1e-3)).ceil() as usize).max(1);
+                let spacing = length / n as f64;
+                let radius = d.radius.hypot(spacing / 2.0);
+                (0..=n).map(move |i| (d.center.extend(d.back + spacing * i as f64), radius))
+            })
+            .collect()
+    }
 }
 
 /// The [`HandExtent`] of the links rigid with `tip`. Boxes count their corners, spheres and
@@ -199,12 +241,13 @@ pub fn hand_extent(model: &RobotModel, tip: usize) -> HandExtent {
             if surface.is_empty() {
                 continue;
             }
-            let mut disc = ProfileDisc { center: frame.translation.truncate(), radius: 0.0, front: f64::NEG_INFINITY };
+            let mut disc = ProfileDisc { center: frame.translation.truncate(), radius: 0.0, front: f64::NEG_INFINITY, back: f64::INFINITY };
             for (p, r) in surface {
                 extent.radius = extent.radius.max(p.truncate().length() + r);
                 extent.behind = extent.behind.max(-p.z + r);
                 disc.radius = disc.radius.max(p.truncate().distance(disc.center) + r);
                 disc.front = disc.front.max(p.z + r);
+                disc.back = disc.back.min(p.z - r);
             }
             discs.push(disc);
         }
@@ -599,6 +642,27 @@ mod tests {
         let reach = |side: glam::DVec2| hand.profile.iter().map(|d| d.center.dot(side) + d.radius).fold(0.0, f64::max);
         assert!((reach(glam::DVec2::NEG_Y) - (0.075 + 0.045f64.hypot(0.0125))).abs() < 1e-9);
         assert!((reach(glam::DVec2::Y) - 0.04).abs() < 1e-4, "{}", reach(glam::DVec2::Y));
+    }
+
+    #[test]
+    fn the_hands_balls_hold_every_disc_cylinder() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let extent = hand_extent(&model, model.link("tcp").unwrap());
+        let balls = extent.balls();
+        for d in &extent.profile {
+            for k in 0..16 {
+                let t = k as f64 / 16.0 * std::f64::consts::TAU;
+                let rim = d.center + glam::DVec2::new(t.cos(), t.sin()) * d.radius;
+                for j in 0..=20 {
+                    let p = rim.extend(d.back + (d.front - d.back) * j as f64 / 20.0);
+                    assert!(balls.iter().any(|(c, r)| c.distance(p) <= r + 1e-12), "{p} outside every ball");
+                }
+            }
+        }
+        // Not much more than the hand: no ball is wider than 1.2 times its disc.
+        let widest = extent.profile.iter().map(|d| d.radius).fold(0.0, f64::max);
+        assert!(balls.iter().all(|(_, r)| *r <= 1.2 * widest), "{balls:?}");
     }
 
     #[test]

@@ -443,12 +443,9 @@ pub struct HpircSpec {
     pub epsilon_m: f64,
     /// N: perturbed poses sampled per positioning (Algorithm 3).
     pub pose_samples: u32,
-    /// H: the box RRT samples are drawn from, world metres.
-    pub sampling_volume: Aabb,
-    /// Planning time allowed at one pose, seconds of computation.
-    pub time_budget_per_pose_s: f64,
-    /// Planning time allowed for one blue apple, all poses together.
-    pub time_budget_total_s: f64,
+    /// H: the box RRT samples are drawn from, world metres. By default, the box around C's
+    /// position nodes and the target's pre-grasp point, grown by 0.15 m.
+    pub sampling_volume: Option<Aabb>,
 }
 
 impl Default for HpircSpec {
@@ -459,12 +456,7 @@ impl Default for HpircSpec {
             m: 1,
             epsilon_m: 0.05,
             pose_samples: 30,
-            sampling_volume: Aabb {
-                min: DVec3::new(-0.2, 0.2, 0.3),
-                max: DVec3::new(1.4, 1.2, 1.6),
-            },
-            time_budget_per_pose_s: 2.0,
-            time_budget_total_s: 20.0,
+            sampling_volume: None,
         }
     }
 }

@@ -342,17 +342,26 @@ fn check_planning(spec: &SceneSpec, robots: &[RobotModel]) -> Check {
 
 fn check_hpirc(h: &HpircSpec) -> Check {
     let f = |name| [Field("hpirc"), Field(name)];
-    at_least_one(&f("j"), "J (search-arm poses per blue apple)", h.j)?;
-    at_least_one(&f("k"), "K (RRT-Connect iterations per pose)", h.k)?;
-    at_least_one(&f("pose_samples"), "N (pose samples)", h.pose_samples)?;
+    let counted = |name: &'static str, what: &str, v: u32, most: u32| -> Check {
+        at_least_one(&f(name), what, v)?;
+        if v <= most { Ok(()) } else { Err(issue(&f(name), format!("{what} must be at most {most}, got {v}"))) }
+    };
+    counted("j", "J (search-arm poses per blue apple)", h.j, 100)?;
+    counted("k", "K (RRT-Connect iterations per pose)", h.k, 100_000)?;
+    counted("pose_samples", "N (pose samples)", h.pose_samples, 1000)?;
+    if h.m > 1000 {
+        return Err(issue(&f("m"), format!("m must be at most 1000, got {}", h.m)));
+    }
     positive(&f("epsilon_m"), h.epsilon_m)?;
-    positive(&f("time_budget_per_pose_s"), h.time_budget_per_pose_s)?;
-    positive(&f("time_budget_total_s"), h.time_budget_total_s)?;
-    let vol = h.sampling_volume;
-    finite3(&[Field("hpirc"), Field("sampling_volume"), Field("min")], vol.min)?;
-    finite3(&[Field("hpirc"), Field("sampling_volume"), Field("max")], vol.max)?;
-    if !(vol.max - vol.min).cmpgt(DVec3::ZERO).all() {
-        return Err(issue(&[Field("hpirc"), Field("sampling_volume")], "max must exceed min on every axis"));
+    if h.epsilon_m > 1.0 {
+        return Err(issue(&f("epsilon_m"), format!("must be at most 1 m, got {}", h.epsilon_m)));
+    }
+    if let Some(vol) = h.sampling_volume {
+        finite3(&[Field("hpirc"), Field("sampling_volume"), Field("min")], vol.min)?;
+        finite3(&[Field("hpirc"), Field("sampling_volume"), Field("max")], vol.max)?;
+        if !(vol.max - vol.min).cmpgt(DVec3::ZERO).all() {
+            return Err(issue(&[Field("hpirc"), Field("sampling_volume")], "max must exceed min on every axis"));
+        }
     }
     Ok(())
 }

@@ -162,7 +162,7 @@ pub fn surfaces(world: &mut World) -> Surfaces {
 }
 
 /// One camera frame with the pose it was taken from and the apples detected in it.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Capture {
     pub role: ArmRole,
     /// The camera's frame number (0 for previews, which are not counted).

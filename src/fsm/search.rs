@@ -1,0 +1,719 @@
+//! The search arm S's own state machine, run concurrently with G's (the paper: "the HPIRC
+//! algorithm is run concurrently on the search arm to continuously seek blue nodes"):
+//! SCAN (during SIMPLESCAN) → WATCH ⇄ POSITION → GROW → COMMIT → WATCH.
+//!
+//! - WATCH picks the next blue apple (strategy `hpirc` only).
+//! - POSITION draws perturbed poses of S's camera, ranks them by the graph nodes they would see
+//!   (Algorithms 3–4), moves S to the best and looks; a pose is accepted when the image shows the
+//!   apple and at least m position nodes of C.
+//! - GROW runs K iterations of RRT-Connect in that image (`planning::hpirc`), on the trees kept
+//!   from the apple's earlier poses; J poses in all.
+//! - COMMIT writes the path into the graph: way-points as position nodes, certified connectivity
+//!   edges with S's images as certificates, the apple red, joined to C.
+//!
+//! The arms never move at once: S starts a move only while G stands still, and G's moves wait
+//! while S moves (`moves::drive`). S's moves keep off G's links and G's graph, from the robot's
+//! own kinematics and plans.
+
+use bevy::prelude::*;
+use glam::{DAffine3, DMat3, DQuat, DVec3};
+use petgraph::graph::NodeIndex;
+use rand_chacha::ChaCha8Rng;
+
+use super::look::{depth_view, look, search_saw, with_hand};
+use super::{Harvester, arm, log};
+use crate::graph::{Certificate, Corridor, NodeKind, NodeOutcome, Provenance};
+use crate::motion::MoveStatus;
+use crate::motion::grasp::PREGRASP_STANDOFF_M;
+use crate::motion::scan::look_pose;
+use crate::planning::approach::{forearm_behind_hand, grasp_free, track};
+use crate::planning::free_space::{DepthView, pixels_within};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GraspShell, HandBalls, InImage, NoPath, Root, Search, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::rrt::Params;
+use crate::scene::ArmRole;
+use crate::sensing::Capture;
+use crate::sensing::detect::Detection;
+use crate::sensing::camera::Intrinsics;
+use crate::sim::{CurrentScene, Event, Graph, SimClock, SimRng, SimSettings, SimSystems, Strategy};
+
+pub(super) fn plugin(app: &mut App) {
+    app.init_state::<SearchState>()
+        .init_resource::<SearchArm>()
+        .init_resource::<SearchSwept>()
+        .add_systems(Startup, seed_search)
+        .add_systems(FixedUpdate, search_step.in_set(SimSystems::Plan));
+}
+
+/// S's states.
+#[derive(States, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum SearchState {
+    /// Its scan, during G's SIMPLESCAN.
+    #[default]
+    Scan,
+    /// Waiting for a blue apple to connect.
+    Watch,
+    /// Moving to a pose from which to plan, and looking.
+    Position,
+    /// Growing the trees in the current image.
+    Grow,
+    /// Writing a found path into the graph.
+    Commit,
+}
+
+impl SearchState {
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchState::Scan => "SCAN",
+            SearchState::Watch => "WATCH",
+            SearchState::Position => "POSITION",
+            SearchState::Grow => "GROW",
+            SearchState::Commit => "COMMIT",
+        }
+    }
+}
+
+/// S's trees as drawn by the viewer: edges (child, parent) of τa and τb, and the path found.
+#[derive(Clone, Debug, Default)]
+pub struct TreeSnapshot {
+    pub start: Vec<(DVec3, DVec3)>,
+    pub goal: Vec<(DVec3, DVec3)>,
+    pub path: Vec<DVec3>,
+}
+
+/// What HPIRC did for one blue apple.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Attempt {
+    pub node: usize,
+    pub found: bool,
+    /// Views grown in (poses where RRT-Connect ran) and poses looked from.
+    pub views: usize,
+    pub looks: usize,
+    pub iterations: usize,
+    /// Computation, milliseconds of this thread's CPU time (reported, never decided on).
+    pub planning_time_ms: f64,
+}
+
+/// S's work: the apple it is connecting, the search so far, the poses still to try.
+#[derive(Resource, Default)]
+pub struct SearchArm {
+    rng: Option<ChaCha8Rng>,
+    pub target: Option<NodeIndex>,
+    search: Search,
+    /// Ranked poses still to try from the current draw: camera pose and S's joints there.
+    candidates: Vec<(DAffine3, Vec<f64>)>,
+    /// Draws made for the target (a pose grown in, or a draw with no accepted pose, uses one of J).
+    draws: u32,
+    looks: usize,
+    moving: bool,
+    /// The last frame S took at a pose, and the certificate each view grown in gives its edges.
+    shot: Option<Capture>,
+    certificates: Vec<Certificate>,
+    /// A path found and G's joints at its way-points, to commit.
+    found: Option<(Found, Vec<Vec<f64>>)>,
+    /// CPU time spent on the target so far, seconds.
+    cpu_s: f64,
+    /// The target was joined to C.
+    found_any: bool,
+    /// One entry per apple HPIRC was run for, in order.
+    pub attempts: Vec<Attempt>,
+    pub trees: TreeSnapshot,
+}
+
+fn seed_search(rng: Res<SimRng>, mut s: ResMut<SearchArm>) {
+    s.rng = Some(rng.stream("hpirc"));
+}
+
+/// How far a perturbed pose's camera may be from S's current one on each axis, metres, and how
+/// far it may look away from the apple, radians.
+const PERTURB_REACH_M: f64 = 0.2;
+const PERTURB_TILT_RAD: f64 = 0.25;
+
+/// Poses looked from per draw before it counts as spent.
+const LOOKS_PER_DRAW: usize = 3;
+
+/// Room kept between any link of S and any link of G (both as segments between joints), metres.
+const ARM_CLEARANCE_M: f64 = 0.15;
+
+/// Room kept between S's links and the places G goes (graph nodes), metres: G's hand around them.
+const GRAPH_CLEARANCE_M: f64 = 0.2;
+
+/// H, when the scene gives none: the box around C's nodes and the pre-grasp point, grown by this.
+const VOLUME_MARGIN_M: f64 = 0.15;
+
+/// Approach directions tried for G's grasp, as (rise, turn) in degrees from G's shoulder's line
+/// to the apple, and the rolls of the hand about them in quarter turns.
+const GOAL_DIRECTIONS_DEG: [(f64, f64); 11] = [
+    (0.0, 0.0),
+    (20.0, 0.0),
+    (40.0, 0.0),
+    (0.0, 25.0),
+    (0.0, -25.0),
+    (20.0, 25.0),
+    (20.0, -25.0),
+    (40.0, 25.0),
+    (40.0, -25.0),
+    (-20.0, 0.0),
+    (-40.0, 0.0),
+];
+const GOAL_ROLLS: [u32; 4] = [2, 1, 3, 0];
+
+fn set(world: &mut World, next: SearchState) {
+    let from = *world.resource::<State<SearchState>>().get();
+    if from != next {
+        log(world, Event::SearchState { from: from.name().to_owned(), to: next.name().to_owned() });
+        world.resource_mut::<NextState<SearchState>>().set(next);
+    }
+}
+
+fn search_step(world: &mut World) {
+    let state = *world.resource::<State<SearchState>>().get();
+    match state {
+        SearchState::Scan => {
+            if world.resource::<Harvester>().scan_done_tick.is_some() {
+                set(world, SearchState::Watch);
+            }
+        }
+        SearchState::Watch => watch(world),
+        SearchState::Position => position(world),
+        SearchState::Grow => grow_here(world),
+        SearchState::Commit => commit(world),
+    }
+}
+
+/// The apples HPIRC is to join to C, in index order: the blue ones, and the red ones G saw but
+/// has no certified approach to (seeing is not a clear path here: G's image may not show one).
+pub(super) fn unconnected_apples(world: &World) -> Vec<NodeIndex> {
+    let graph = world.resource::<Graph>();
+    let c = world.resource::<Harvester>().grasp_node.map(|n| graph.connected_subgraph(n)).unwrap_or_default();
+    let mut apples: Vec<NodeIndex> = graph.apples(crate::graph::AppleNode::Blue).into_iter().chain(graph.apples(crate::graph::AppleNode::Red)).filter(|n| !c.contains(n)).collect();
+    apples.sort();
+    apples
+}
+
+/// Whether `role` is moving.
+fn moving(world: &mut World, role: ArmRole) -> bool {
+    *arm(world, role).status() == MoveStatus::Moving
+}
+
+/// Picks the next apple to connect to C, if S is to connect any.
+fn watch(world: &mut World) {
+    if world.resource::<SimSettings>().strategy != Strategy::Hpirc {
+        return;
+    }
+    let Some(target) = unconnected_apples(world).first().copied() else { return };
+    let mut s = world.resource_mut::<SearchArm>();
+    s.target = Some(target);
+    s.search = Search::default();
+    s.candidates.clear();
+    s.certificates.clear();
+    s.draws = 0;
+    s.looks = 0;
+    s.found = None;
+    s.found_any = false;
+    s.cpu_s = 0.0;
+    s.trees = TreeSnapshot::default();
+    set(world, SearchState::Position);
+}
+
+fn position(world: &mut World) {
+    if moving(world, ArmRole::Search) {
+        return;
+    }
+    let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
+    if !unconnected_apples(world).contains(&target) {
+        // Picked, gone, or joined to C by G's own looks meanwhile.
+        return finish_target(world, None);
+    }
+    if std::mem::take(&mut world.resource_mut::<SearchArm>().moving) {
+        return arrived(world, target);
+    }
+    if moving(world, ArmRole::Grasp) {
+        return;
+    }
+    let budget = world.resource::<CurrentScene>().0.spec.hpirc.j;
+    if world.resource::<SearchArm>().candidates.is_empty() {
+        if world.resource::<SearchArm>().draws >= budget {
+            return finish_target(world, Some("every pose of the budget was tried"));
+        }
+        let started = thread_cpu_seconds();
+        let candidates = draw(world, target);
+        world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
+        let mut s = world.resource_mut::<SearchArm>();
+        s.draws += 1;
+        s.candidates = candidates;
+        s.candidates.reverse();
+        if s.candidates.is_empty() {
+            return;
+        }
+    }
+    let Some((_, q)) = world.resource_mut::<SearchArm>().candidates.pop() else { return };
+    if move_search(world, &q) {
+        world.resource_mut::<SearchArm>().moving = true;
+    }
+}
+
+/// S arrived at a pose: it looks; the pose is accepted when the image shows the apple and at
+/// least m nodes of C; otherwise the next candidate is tried.
+fn arrived(world: &mut World, target: NodeIndex) {
+    let shot = look(world, ArmRole::Search);
+    search_saw(world, &shot);
+    let m = world.resource::<CurrentScene>().0.spec.hpirc.m as usize;
+    let (center, radius) = apple(world, target);
+    let c = c_positions(world);
+    let view = depth_view(&shot);
+    let accepted = sees_apple(&view, center, radius) && c.iter().filter(|(_, p, _)| sees(&view, *p)).count() >= m;
+    let mut s = world.resource_mut::<SearchArm>();
+    s.looks += 1;
+    s.shot = Some(shot);
+    if accepted {
+        set(world, SearchState::Grow);
+    }
+}
+
+/// The apple node's estimate: centre and radius.
+fn apple(world: &World, n: NodeIndex) -> (DVec3, f64) {
+    let node = world.resource::<Graph>().node(n);
+    match node.kind {
+        NodeKind::Apple { radius, .. } => (node.position, radius),
+        NodeKind::Position { .. } => (node.position, 0.0),
+    }
+}
+
+/// C's position nodes with joints: node, TCP position, joints.
+fn c_positions(world: &World) -> Vec<(NodeIndex, DVec3, Vec<f64>)> {
+    let Some(from) = world.resource::<Harvester>().grasp_node else { return Vec::new() };
+    let graph = world.resource::<Graph>();
+    graph
+        .connected_subgraph(from)
+        .into_iter()
+        .filter_map(|n| match &graph.node(n).kind {
+            NodeKind::Position { joints: Some(q) } => Some((n, graph.node(n).position, q.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// POSITION_SEARCH_ARM's candidates: perturbed poses of S's camera, ranked by the graph nodes
+/// they would see, and of those, in order, the first [`LOOKS_PER_DRAW`] that S reaches and may
+/// move to.
+fn draw(world: &mut World, target: NodeIndex) -> Vec<(DAffine3, Vec<f64>)> {
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let spec = scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms");
+    let intrinsics = Intrinsics::from_spec(&spec.camera);
+    let (min_range, max_range) = (spec.camera.min_range_m, spec.camera.max_range_m);
+    let (center, _) = apple(world, target);
+    let current = arm(world, ArmRole::Search).world_from_camera;
+    let n = scene.spec.hpirc.pose_samples as usize;
+    let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
+    let poses = perturbed_poses(&current, center, n, PERTURB_REACH_M, PERTURB_TILT_RAD, &mut rng);
+    world.resource_mut::<SearchArm>().rng = Some(rng);
+    let nodes: Vec<DVec3> = world.resource::<Graph>().nodes().map(|(_, n)| n.position).collect();
+    let ranked = rank_poses(poses, center, &nodes, |pose| CameraModel { world_from_camera: pose, intrinsics, min_range, max_range });
+    let projecting = ranked.len();
+    let mut refused = std::collections::BTreeMap::new();
+    let mut out = Vec::new();
+    for (pose, _) in ranked {
+        if out.len() == LOOKS_PER_DRAW {
+            break;
+        }
+        match search_pose_allowed(world, &pose) {
+            Ok(q) => out.push((pose, q)),
+            Err(why) => *refused.entry(why).or_insert(0) += 1,
+        }
+    }
+    log(world, Event::HpircDraw { node: target.index(), drawn: n, projecting, allowed: out.len(), refused });
+    out
+}
+
+/// Why S may not take a candidate pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseRefused {
+    /// S's IK has no solution.
+    Unreachable,
+    /// S's links would come near G's.
+    NearGrasp,
+    /// S's links would come near where G goes (its position nodes, its red apples).
+    NearGraspPlaces,
+    /// No frame of S shows the whole move free.
+    NotSeenFree,
+}
+
+/// S's joints for a camera pose, if S reaches it and may go there (or why not): its links clear
+/// of G's and of G's graph at every sampled joint state of the move, and the move seen free in
+/// S's own frames ([`search_move_seen_free`]).
+fn search_pose_allowed(world: &mut World, pose: &DAffine3) -> Result<Vec<f64>, PoseRefused> {
+    let (q, goal) = {
+        let s = arm(world, ArmRole::Search);
+        let goal = s.camera.solve_nearest(&(s.world_from_base.inverse() * *pose), &s.q).map_err(|_| PoseRefused::Unreachable)?;
+        (s.q.clone(), goal)
+    };
+    let g_links = arm_segments(world, ArmRole::Grasp, None);
+    let places: Vec<DVec3> = {
+        let graph = world.resource::<Graph>();
+        let red = graph.apples(crate::graph::AppleNode::Red);
+        graph.nodes().filter(|(n, node)| matches!(node.kind, NodeKind::Position { .. }) || red.contains(n)).map(|(_, node)| node.position).collect()
+    };
+    for qi in joint_path(&q, &goal) {
+        let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
+        if s_links.iter().any(|a| g_links.iter().any(|b| segment_distance(a.0, a.1, b.0, b.1) < ARM_CLEARANCE_M)) {
+            return Err(PoseRefused::NearGrasp);
+        }
+        if s_links.iter().any(|a| places.iter().any(|&p| segment_distance(a.0, a.1, p, p) < GRAPH_CLEARANCE_M)) {
+            return Err(PoseRefused::NearGraspPlaces);
+        }
+    }
+    if !search_move_seen_free(world, &goal) {
+        return Err(PoseRefused::NotSeenFree);
+    }
+    Ok(goal)
+}
+
+/// Joint states sampled along a joint move, the goal included.
+fn joint_path(q: &[f64], goal: &[f64]) -> Vec<Vec<f64>> {
+    const SAMPLES: usize = 12;
+    (1..=SAMPLES).map(|i| q.iter().zip(goal).map(|(a, b)| a + (b - a) * i as f64 / SAMPLES as f64).collect()).collect()
+}
+
+/// Radius of the balls S's links are checked as, and their spacing along each link, metres: a
+/// UR5 link (radius up to 0.06 m) is inside them.
+const LINK_BALL_RADIUS_M: f64 = 0.07;
+const LINK_BALL_SPACING_M: f64 = 0.07;
+
+/// How near a ball must lie to one S's hand has already swept to count as inside it, metres.
+const SWEPT_TOLERANCE_M: f64 = 0.02;
+
+/// Where S's hand has been: its balls at its start and along every move it made. Each move's
+/// hand was seen free before it was made, so what it swept is free (of what does not move); the
+/// start pose is the scene's.
+#[derive(Resource, Debug, Default)]
+pub(super) struct SearchSwept(Vec<(DVec3, f64)>);
+
+/// Balls: world centre, radius.
+type Balls = Vec<(DVec3, f64)>;
+
+/// S's link balls and hand balls (from its URDF, with the margin) at joints `q` (world).
+fn search_balls(world: &mut World, q: &[f64]) -> (Balls, Balls) {
+    let links = arm_segments(world, ArmRole::Search, Some(q));
+    with_hand(world, ArmRole::Search, |hand, s| {
+        let tcp = s.world_from_base * s.tcp.chain.forward(q);
+        let hand_balls = hand.extent.balls().into_iter().map(|(c, r)| (tcp.transform_point3(c), r + hand.margin)).collect();
+        (segment_balls(&links, LINK_BALL_RADIUS_M, LINK_BALL_SPACING_M), hand_balls)
+    })
+}
+
+/// Whether S's joint move from where it stands to `goal` may be made, from S's own frames
+/// ([`SearchFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled joint state:
+/// - every ball of its hand (camera and wrist, from its URDF) lies where the hand has been,
+///   or in the camera's blind near field as it stands now (nearer than its least range: where
+///   the hand itself is), or passes CHECK_VISIBLE in one of the frames;
+/// - no ball of the rest of its arm is seen occupied in a frame. An eye-in-hand camera never
+///   sees its own arm, which trails it: that part is exploration, as G's scan is, not a claim.
+///
+/// G's arm, in those frames, blocks like anything else.
+pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
+    if world.resource::<SearchSwept>().0.is_empty() {
+        let q = arm(world, ArmRole::Search).q.clone();
+        let start = search_balls(world, &q).1;
+        world.resource_mut::<SearchSwept>().0 = start;
+    }
+    let frames = std::mem::take(&mut world.resource_mut::<super::look::SearchFrames>().0);
+    let swept = std::mem::take(&mut world.resource_mut::<SearchSwept>().0);
+    let views: Vec<DepthView> = frames.iter().map(depth_view).collect();
+    let (q, camera) = {
+        let s = arm(world, ArmRole::Search);
+        (s.q.clone(), s.world_from_camera)
+    };
+    let near_field = frames.last().map_or(0.0, |f| f.range.min as f64);
+    let in_near_field = |c: DVec3, r: f64| {
+        let p = camera.inverse().transform_point3(c);
+        p.z + r <= near_field + r && p.truncate().length() <= near_field
+    };
+    let hand_ok = |c: DVec3, r: f64| swept.iter().any(|&(s, rs)| rs >= r && s.distance(c) <= SWEPT_TOLERANCE_M + (rs - r)) || in_near_field(c, r) || seen_free(&views, c, r);
+    let arm_ok = |c: DVec3, r: f64| !views.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
+    let free = joint_path(&q, goal).iter().all(|qi| {
+        let (links, hand) = search_balls(world, qi);
+        hand.iter().all(|&(c, r)| hand_ok(c, r)) && links.iter().all(|&(c, r)| arm_ok(c, r))
+    });
+    drop(views);
+    world.resource_mut::<super::look::SearchFrames>().0 = frames;
+    world.resource_mut::<SearchSwept>().0 = swept;
+    free
+}
+
+/// Starts S's joint move to `goal`, adding where its hand goes to [`SearchSwept`]. Returns
+/// whether it started.
+pub(super) fn move_search(world: &mut World, goal: &[f64]) -> bool {
+    let q = arm(world, ArmRole::Search).q.clone();
+    if arm(world, ArmRole::Search).move_joints(goal).is_err() {
+        return false;
+    }
+    let balls: Vec<(DVec3, f64)> = joint_path(&q, goal).iter().flat_map(|qi| search_balls(world, qi).1).collect();
+    world.resource_mut::<SearchSwept>().0.extend(balls);
+    true
+}
+
+/// An arm's links as segments between its joints and on to its TCP (world), at `q` (or where
+/// it stands).
+fn arm_segments(world: &mut World, role: ArmRole, q: Option<&[f64]>) -> Vec<(DVec3, DVec3)> {
+    let a = arm(world, role);
+    let q = q.map_or_else(|| a.q.clone(), <[f64]>::to_vec);
+    let mut points: Vec<DVec3> = a.tcp.chain.joint_origins(&q).into_iter().map(|p| a.world_from_base.transform_point3(p)).collect();
+    points.insert(0, a.world_from_base.translation);
+    points.push((a.world_from_base * a.tcp.chain.forward(&q)).translation);
+    points.windows(2).map(|w| (w[0], w[1])).collect()
+}
+
+/// The least distance between segments a0–a1 and b0–b1.
+fn segment_distance(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> f64 {
+    let (d1, d2, r) = (a1 - a0, b1 - b0, a0 - b0);
+    let (a, e, f) = (d1.length_squared(), d2.length_squared(), d2.dot(r));
+    let (s, t) = if a <= 1e-12 && e <= 1e-12 {
+        (0.0, 0.0)
+    } else if a <= 1e-12 {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= 1e-12 {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > 1e-12 { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    (a0 + d1 * s).distance(b0 + d2 * t)
+}
+
+/// G's kinematic facts HPIRC plans with: its workspace shell, and its hand's balls (with the
+/// scene's margin).
+fn grasp_planning_facts(world: &mut World) -> (GraspShell, HandBalls) {
+    with_hand(world, ArmRole::Grasp, |hand, g| {
+        let shell = GraspShell::of_chain(&g.tcp.chain, &g.world_from_base);
+        let balls = hand.extent.balls().into_iter().map(|(c, r)| (c, r + hand.margin)).collect();
+        (shell, HandBalls { balls })
+    })
+}
+
+/// GROW: K iterations in S's current image, on the trees kept from this apple's earlier views.
+fn grow_here(world: &mut World) {
+    let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
+    let Some(shot) = world.resource::<SearchArm>().shot.clone() else { return set(world, SearchState::Position) };
+    let started = thread_cpu_seconds();
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let (center, radius) = apple(world, target);
+    let (shell, hand_balls) = grasp_planning_facts(world);
+    let c = c_positions(world);
+    let roots: Vec<Root> = {
+        let g = arm(world, ArmRole::Grasp);
+        c.iter().map(|(n, p, q)| Root { node: n.index(), position: *p, rotation: (g.world_from_base * g.tcp.chain.forward(q)).matrix3 }).collect()
+    };
+    let known_goal = world.resource::<SearchArm>().search.goal;
+    let seen = nearest_detection(&shot, center, radius);
+    let goal = known_goal.or_else(|| seen.and_then(|d| choose_goal(world, &shot, d, shell, &hand_balls)));
+    let step = scene.spec.planning.check_step_m;
+    let volume = scene.spec.hpirc.sampling_volume.as_ref().map(|v| Volume { min: v.min, max: v.max }).or_else(|| {
+        let pregrasp = goal.map_or(center, |g| g.pregrasp);
+        Volume::around(c.iter().map(|x| x.1).chain([pregrasp]), VOLUME_MARGIN_M)
+    });
+    let params = Params { epsilon: scene.spec.hpirc.epsilon_m, max_iterations: scene.spec.hpirc.k as usize };
+    let view_index = world.resource::<SearchArm>().search.views;
+    let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
+    let result = match volume {
+        Some(volume) => {
+            let space = InImage { view: depth_view(&shot), shell, volume, hand: &hand_balls, rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation), step };
+            let mut s = world.resource_mut::<SearchArm>();
+            let result = s.search.grow_in(&space, goal, &roots, params, &mut rng);
+            s.trees = snapshot(&s.search, result.as_ref().ok());
+            result
+        }
+        None => Err(NoPath::NoRoot),
+    };
+    world.resource_mut::<SearchArm>().rng = Some(rng);
+    let tick = world.resource::<SimClock>().tick;
+    let certificate = Certificate { camera: ArmRole::Search.name().to_owned(), frame: shot.index, tick, world_from_camera: shot.world_from_camera };
+    let iterations = world.resource::<SearchArm>().search.iterations;
+    {
+        let mut s = world.resource_mut::<SearchArm>();
+        // Views are numbered as the search counts them: a view's certificate is at its index.
+        s.certificates.resize(view_index, certificate.clone());
+        s.certificates.push(certificate);
+        s.candidates.clear();
+    }
+    let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
+    world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
+    let outcome = match &result {
+        Ok(_) => "found".to_owned(),
+        Err(e) => e.clone(),
+    };
+    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome });
+    match result {
+        Ok(found) => {
+            world.resource_mut::<SearchArm>().found = Some(found);
+            set(world, SearchState::Commit);
+        }
+        Err(_) => set(world, SearchState::Position),
+    }
+}
+
+/// The detection in `shot` of the apple expected at `center`, if it is there.
+fn nearest_detection(shot: &Capture, center: DVec3, radius: f64) -> Option<&Detection> {
+    shot.detections
+        .iter()
+        .filter(|d| d.center.distance(center) < 1.5 * radius.max(d.radius) + 0.02)
+        .min_by(|a, b| a.center.distance(center).total_cmp(&b.center.distance(center)))
+}
+
+/// τb's root in this view (from `seen`, S's detection of the apple in it): the first approach, from G's shoulder towards the apple or turned a
+/// little, whose grasp S's image shows free (the apple's own surface aside), whose pre-grasp
+/// point is free for the whole hand, and that G reaches with the arm behind the hand.
+fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: GraspShell, hand_balls: &HandBalls) -> Option<Goal> {
+    let (center, radius) = (seen.center, seen.radius);
+    let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
+    let plain = depth_view(shot);
+    let mut ignore = vec![false; shot.frame.depth.len()];
+    for i in pixels_within(&plain, center, radius + OWN_SURFACE_TOLERANCE_M).into_iter().chain(seen.blob.iter().copied()) {
+        ignore[i as usize] = true;
+    }
+    let target_view = DepthView { ignore: Some(&ignore), ..plain };
+    let u0 = (center - shell.center).normalize_or_zero();
+    let side = u0.cross(DVec3::Z).normalize_or(DVec3::X);
+    let everywhere = Volume { min: DVec3::splat(f64::NEG_INFINITY), max: DVec3::splat(f64::INFINITY) };
+    with_hand(world, ArmRole::Grasp, |hand, g| {
+        let base_from_world = g.world_from_base.inverse();
+        let reaches = |rotation: DMat3, p: DVec3| {
+            let pose = DAffine3::from_mat3_translation(rotation, p);
+            g.tcp.solve_nearest(&(base_from_world * pose), &g.q).is_ok_and(|q| forearm_behind_hand(hand, &q, &pose).is_ok())
+        };
+        GOAL_DIRECTIONS_DEG.iter().find_map(|&(rise, turn)| {
+            let direction = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * u0);
+            let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
+            GOAL_ROLLS.iter().find_map(|&roll| {
+                let rotation = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
+                let space = InImage { view: plain, shell, volume: everywhere, hand: hand_balls, rotation, step };
+                let ok = space.free(pregrasp) && grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_ok() && reaches(rotation, pregrasp) && reaches(rotation, center);
+                ok.then_some(Goal { rotation, pregrasp })
+            })
+        })
+    })
+}
+
+/// A pixel is the target apple's own when its point lies within the apple's estimated sphere
+/// grown by this much: its surface does not block its own grasp.
+const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
+
+/// TCP poses sampled per metre along each edge when checking that G can follow a path.
+const FOLLOW_SAMPLES_PER_M: f64 = 50.0;
+
+/// Before G commits: G's joints along the whole way from the root's joints, turning in place,
+/// then along each straight edge, and on into the apple; each IK solution nearest the last, and
+/// the arm behind the hand at every way-point and all along. Returns the joints at each
+/// way-point (the first: the root, turned).
+fn path_joints(world: &mut World, found: &Found, center: DVec3) -> Result<Vec<Vec<f64>>, String> {
+    let rotation = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal").rotation;
+    let root = NodeIndex::new(found.root);
+    let NodeKind::Position { joints: Some(q_root) } = world.resource::<Graph>().node(root).kind.clone() else { return Err("the root has no joints".into()) };
+    with_hand(world, ArmRole::Grasp, |hand, g| {
+        let at = |p: DVec3| DAffine3::from_mat3_translation(rotation, p);
+        let start = g.world_from_base * g.tcp.chain.forward(&q_root);
+        let (a, b) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&rotation));
+        let turn: Vec<DAffine3> = (1..=24).map(|i| DAffine3::from_rotation_translation(a.slerp(b, i as f64 / 24.0), start.translation)).collect();
+        let mut q = track(hand, &q_root, &turn, |_, _| Ok(())).map_err(|e| e.to_string())?.pop().expect("samples");
+        forearm_behind_hand(hand, &q, &at(start.translation)).map_err(|e| e.to_string())?;
+        let mut joints = vec![q.clone()];
+        let points: Vec<DVec3> = found.waypoints.iter().map(|w| w.0).chain([center]).collect();
+        for (k, pair) in points.windows(2).enumerate() {
+            let n = ((pair[0].distance(pair[1]) * FOLLOW_SAMPLES_PER_M).ceil() as usize).max(1);
+            let poses: Vec<DAffine3> = (1..=n).map(|i| at(pair[0].lerp(pair[1], i as f64 / n as f64))).collect();
+            q = track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?.pop().expect("samples");
+            // The last pair runs into the apple: its end is no way-point.
+            if k + 1 < found.waypoints.len() {
+                joints.push(q.clone());
+            }
+        }
+        Ok(joints)
+    })
+}
+
+/// COMMIT: the found path joins the apple to C. The root, turned to the path's orientation, and
+/// each way-point become position nodes; each edge is a certified corridor whose certificate is
+/// the image of S that showed it free; the last way-point (the pre-grasp point) sees the apple,
+/// with the approach certified there; the apple turns red.
+fn commit(world: &mut World) {
+    let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
+    let Some((found, joints)) = world.resource_mut::<SearchArm>().found.take() else { return set(world, SearchState::Position) };
+    let rotation = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal").rotation;
+    let certificates = world.resource::<SearchArm>().certificates.clone();
+    let root = NodeIndex::new(found.root);
+    let root_joints = match &world.resource::<Graph>().node(root).kind {
+        NodeKind::Position { joints: Some(q) } => q.clone(),
+        _ => unreachable!("roots are C's nodes with joints"),
+    };
+    let mut from = (root, root_joints);
+    let mut last_start = found.waypoints[0].0;
+    for (k, ((p, view), q)) in found.waypoints.iter().zip(&joints).enumerate() {
+        let corridor = Corridor { rotation, start: if k == 0 { *p } else { last_start }, end: *p, start_joints: from.1.clone(), end_joints: q.clone(), certificate: certificates[*view].clone() };
+        let node = world.resource_mut::<Graph>().add_position(*p, Some(q.clone()));
+        log(world, Event::Node { node: node.index(), kind: "position", position: p.to_array() });
+        world.resource_mut::<Graph>().connect_positions(from.0, node, Provenance::Certified { corridor });
+        log(world, Event::Edge { a: from.0.index(), b: node.index(), kind: "connectivity", provenance: "certified (hpirc)".into() });
+        from = (node, q.clone());
+        last_start = *p;
+    }
+    let (pregrasp, pregrasp_view) = *found.waypoints.last().expect("a path has way-points");
+    let approach = Corridor { rotation, start: pregrasp, end: pregrasp, start_joints: from.1.clone(), end_joints: from.1.clone(), certificate: certificates[pregrasp_view].clone() };
+    world.resource_mut::<Graph>().join_apple(from.0, target, approach);
+    world.resource_mut::<SearchArm>().found_any = true;
+    log(world, Event::Edge { a: from.0.index(), b: target.index(), kind: "visibility", provenance: "approach certified (hpirc)".into() });
+    finish_target(world, None);
+}
+
+/// The search for the target is over: joined (`failure` None, the apple red) or given up, with
+/// the outcome `hpirc_failed`.
+fn finish_target(world: &mut World, failure: Option<&str>) {
+    let Some(target) = world.resource_mut::<SearchArm>().target.take() else { return set(world, SearchState::Watch) };
+    let joined = world.resource::<SearchArm>().found_any;
+    let attempt = {
+        let s = world.resource::<SearchArm>();
+        Attempt { node: target.index(), found: joined, views: s.search.views, looks: s.looks, iterations: s.search.iterations, planning_time_ms: s.cpu_s * 1e3 }
+    };
+    if let Some(reason) = failure.filter(|_| !joined) {
+        // A red apple keeps why G's own images gave it no approach.
+        let blocked = world.resource::<Graph>().node(target).apple.as_ref().and_then(|r| r.blocked.clone());
+        let reason = match blocked {
+            Some(NodeOutcome::Unreachable { reason: why } | NodeOutcome::NoCertifiedApproach { reason: why }) => format!("{reason}; G's own view: {why}"),
+            _ => reason.to_owned(),
+        };
+        let outcome = NodeOutcome::HpircFailed { views: attempt.views, iterations: attempt.iterations, reason };
+        world.resource_mut::<Graph>().finish_apple(target, outcome.clone());
+        log(world, Event::Outcome { node: target.index(), outcome });
+    }
+    log(world, Event::Hpirc { attempt: attempt.clone() });
+    world.resource_mut::<SearchArm>().attempts.push(attempt);
+    set(world, SearchState::Watch);
+}
+
+/// Both trees' edges and the path, for the viewer.
+fn snapshot(search: &Search, found: Option<&Found>) -> TreeSnapshot {
+    let edges = |tree: &Option<(crate::planning::rrt::Tree<DVec3, 3>, Vec<usize>)>| -> Vec<(DVec3, DVec3)> {
+        tree.as_ref().map_or_else(Vec::new, |(t, _)| t.parents().iter().enumerate().filter_map(|(i, p)| p.map(|p| (t.states()[i], t.states()[p]))).collect())
+    };
+    TreeSnapshot { start: edges(&search.start), goal: edges(&search.goal_tree), path: found.map_or_else(Vec::new, |f| f.waypoints.iter().map(|w| w.0).collect()) }
+}
+
+/// This thread's CPU time, seconds: planning time is computation, not wall time.
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc == 0 { ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9 } else { 0.0 }
+}
