@@ -6,6 +6,7 @@
 
 pub mod app;
 pub mod audit;
+pub mod export;
 pub mod fsm;
 pub mod graph;
 pub mod metrics;

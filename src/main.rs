@@ -97,6 +97,23 @@ enum Command {
     },
     /// Run many seeded episodes in parallel and write results.csv, summary.json and plots.
     Bench,
+    /// Export one HPIRC attempt as a planning problem (`hpirc SCENE --out DIR`), or re-solve one
+    /// of its views with our RRT-Connect (`hpirc replan DIR --view K`).
+    #[command(args_conflicts_with_subcommands = true)]
+    Hpirc {
+        #[command(subcommand)]
+        replan: Option<HpircCommand>,
+        /// Scene file.
+        scene: Option<PathBuf>,
+        /// The label of the apple S is to take first (default: whichever it takes first).
+        #[arg(long)]
+        target: Option<String>,
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        episode: EpisodeArgs,
+    },
     /// Render one RGB-D frame from an arm's camera and write it with its detections.
     Sense {
         /// Scene file.
@@ -117,6 +134,32 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+#[derive(Subcommand, Debug)]
+enum HpircCommand {
+    /// Re-solve view K of an export with our RRT-Connect, once per seed.
+    Replan {
+        /// A folder written by `pomona hpirc SCENE --out DIR`.
+        dir: PathBuf,
+        /// Which view (its index in problem.json's `views`).
+        #[arg(long, default_value_t = 0)]
+        view: usize,
+        /// Seeds, as A..B (B excluded).
+        #[arg(long, default_value = "0..10", value_parser = parse_range)]
+        seeds: std::ops::Range<u64>,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_range(s: &str) -> Result<std::ops::Range<u64>, String> {
+    let (a, b) = s.split_once("..").ok_or_else(|| format!("expected A..B such as 0..50, got {s:?}"))?;
+    match (a.trim().parse::<u64>(), b.trim().parse::<u64>()) {
+        (Ok(a), Ok(b)) if a < b && b - a <= 100_000 => Ok(a..b),
+        _ => Err(format!("expected A..B with whole numbers A < B, at most 100000 apart, got {s:?}")),
+    }
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -188,7 +231,7 @@ fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, 
 }
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
-    if let Command::View { episode, .. } | Command::Run { episode, .. } = &command
+    if let Command::View { episode, .. } | Command::Run { episode, .. } | Command::Hpirc { episode, .. } = &command
         && episode.strategy == Strategy::Oracle
     {
         return Err(not_yet(&format!("--strategy {}", episode.strategy.name())));
@@ -216,6 +259,29 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { .. } => Err(not_yet("replay")),
         Command::Bench => Err(not_yet("bench")),
+        Command::Hpirc { replan: Some(HpircCommand::Replan { dir, view, seeds, json }), .. } => hpirc_replan(&dir, view, seeds, json),
+        Command::Hpirc { replan: None, scene, target, out, episode } => {
+            let (Some(scene), Some(out)) = (scene, out) else {
+                return Err(Failure { message: "pomona hpirc needs a SCENE and --out DIR (or: pomona hpirc replan DIR)".into(), status: 2 });
+            };
+            let scene = load_episode(&scene, &episode)?;
+            let focus = match &target {
+                None => None,
+                Some(label) => Some(
+                    scene
+                        .geometry
+                        .apples
+                        .iter()
+                        .find(|a| a.label.as_deref() == Some(label.as_str()))
+                        .map(|a| a.position)
+                        .ok_or_else(|| Failure { message: format!("--target {label}: the scene has no apple labelled so"), status: 2 })?,
+                ),
+            };
+            let exported = pomona::export::export_hpirc(scene, episode.options(), focus, &out).map_err(export_failure)?;
+            let found = if exported.found { "joined to C" } else { "not joined" };
+            println!("node {} {found} after {} views; written to {}", exported.node, exported.views, out.display());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Sense { scene, arm, joints, noise, repeat, out } => {
             let role = match arm {
                 ArmChoice::Grasp => ArmRole::Grasp,
@@ -224,6 +290,32 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             sense(load(&scene)?, role, joints, noise.map(|n| matches!(n, OnOff::On)), repeat, &out)
         }
     }
+}
+
+fn export_failure(e: pomona::export::ExportError) -> Failure {
+    let status = match e {
+        pomona::export::ExportError::Nothing(_) => 1,
+        pomona::export::ExportError::Argument(_) | pomona::export::ExportError::File { .. } => 2,
+    };
+    Failure { message: e.to_string(), status }
+}
+
+/// `pomona hpirc replan`: per seed, whether our RRT-Connect solved the view, how fast, how long
+/// the path; then the success rate and the median time.
+fn hpirc_replan(dir: &Path, view: usize, seeds: std::ops::Range<u64>, json: bool) -> Result<ExitCode, Failure> {
+    let replan = pomona::export::replan(dir, view, seeds).map_err(export_failure)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&replan).map_err(|e| Failure { message: e.to_string(), status: 1 })?);
+    } else {
+        println!("seed  found  time_ms  path_length_m  iterations");
+        for r in &replan.runs {
+            let length = r.path_length_m.map_or("—".to_owned(), |l| format!("{l:.3}"));
+            let iterations = r.iterations.map_or("—".to_owned(), |i| i.to_string());
+            println!("{:>4}  {:>5}  {:>7.2}  {length:>13}  {iterations:>10}", r.seed, r.found, r.time_ms);
+        }
+        println!("{}: success rate {:.0} %, median {:.2} ms", replan.view, replan.success_rate * 100.0, replan.median_time_ms);
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn io_failure(path: &Path, e: impl std::fmt::Display) -> Failure {

@@ -220,6 +220,9 @@ pub enum Event {
     /// S drew poses to look at the apple node from (Algorithm 4): how many, how many would see
     /// it, how many S may take, and why the others were refused.
     HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<crate::fsm::PoseRefused, usize> },
+    /// S looked from a candidate pose: whether its image shows the apple's near side and how
+    /// many of C's position nodes, and so whether the pose is accepted.
+    HpircLook { node: usize, apple_seen: bool, nodes_seen: usize, accepted: bool },
     /// HPIRC is done with an apple node.
     Hpirc { attempt: crate::fsm::Attempt },
     /// An apple node got its outcome.

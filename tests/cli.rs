@@ -105,7 +105,7 @@ fn view_without_a_display_runs_headless() {
 fn help_lists_every_command() {
     let out = pomona(&["--help"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    for cmd in ["view", "run", "edit", "replay", "bench", "sense"] {
+    for cmd in ["view", "run", "edit", "replay", "bench", "sense", "hpirc"] {
         assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
     }
 }
@@ -142,4 +142,44 @@ fn sense_rejects_bad_joints() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--joints: joint elbow_joint target 9.0000 is outside its limits"), "{err}");
+}
+
+#[test]
+fn an_hpirc_attempt_is_exported_and_replanned() {
+    let dir = std::env::temp_dir().join(format!("pomona-hpirc-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out_arg = dir.to_str().unwrap();
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "C", "--out", out_arg]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let problem: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("problem.json")).unwrap()).unwrap();
+    for key in ["version", "starts", "goal", "bounds_h", "epsilon_m", "clearance_m", "check_step_m", "min_range_m", "max_range_m", "grasp_shell", "iterations_per_view", "views"] {
+        assert!(problem.get(key).is_some(), "problem.json has no {key}: {problem}");
+    }
+    let views = problem["views"].as_array().unwrap();
+    assert!(!views.is_empty());
+    for v in views {
+        for file in ["depth.png", "camera.json"] {
+            assert!(dir.join(v.as_str().unwrap()).join(file).is_file(), "{v} has no {file}");
+        }
+    }
+    let result: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["found"], true, "HPIRC joins C in the lab: {result}");
+    let view = result["view"].as_u64().unwrap().to_string();
+    let out = pomona(&["hpirc", "replan", out_arg, "--view", &view, "--seeds", "0..5", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let replan: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(replan["runs"].as_array().unwrap().len(), 5);
+    assert!(replan["success_rate"].as_f64().unwrap() > 0.5, "{replan}");
+    for r in replan["runs"].as_array().unwrap().iter().filter(|r| r["found"] == true) {
+        assert!(r["path_length_m"].as_f64().unwrap() > 0.0 && r["time_ms"].as_f64().unwrap() >= 0.0, "{r}");
+    }
+    // Bad input: one line, exit status 2.
+    let out = pomona(&["hpirc", "replan", out_arg, "--view", "99"]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = pomona(&["hpirc", "replan", "no/such/dir"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).starts_with("error: no/such/dir/problem.json:"));
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "Z", "--out", out_arg]);
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
 }

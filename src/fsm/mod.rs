@@ -31,7 +31,7 @@ use crate::scene::ArmRole;
 use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::mask_own_geometry;
-pub use search::{Attempt, PoseRefused, SearchArm, SearchState, TreeSnapshot};
+pub use search::{Attempt, HpircFocus, PoseRefused, ProblemRecord, SearchArm, SearchState, TreeSnapshot, ViewRecord};
 
 pub fn plugin(app: &mut App) {
     app.init_state::<HarvestState>()

@@ -40,6 +40,7 @@ pub(super) fn plugin(app: &mut App) {
     app.init_state::<SearchState>()
         .init_resource::<SearchArm>()
         .init_resource::<SearchSwept>()
+        .init_resource::<HpircFocus>()
         .add_systems(Startup, seed_search)
         .add_systems(FixedUpdate, search_step.in_set(SimSystems::Plan));
 }
@@ -80,6 +81,47 @@ pub struct TreeSnapshot {
     pub path: Vec<DVec3>,
 }
 
+/// One view HPIRC grew in, kept with the apple's search for `pomona hpirc`'s export: S's frame
+/// and joints there, both trees after the view's iterations, and what came of it.
+#[derive(Clone, Debug)]
+pub struct ViewRecord {
+    pub capture: Capture,
+    pub joints: Vec<f64>,
+    pub trees: TreeSnapshot,
+    pub result: String,
+}
+
+/// The planning problem of the apple S works on, as the export writes it (`problem.json`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ProblemRecord {
+    /// C's nodes offered as τa's roots (world metres).
+    pub starts: Vec<[f64; 3]>,
+    /// τb's root: the pre-grasp point, once an approach was found free.
+    pub goal: Option<[f64; 3]>,
+    pub bounds_h: Option<Volume>,
+    pub epsilon_m: f64,
+    /// Free space beyond the hand's balls; each ball's radius below already includes it.
+    pub clearance_m: f64,
+    pub check_step_m: f64,
+    pub min_range_m: f64,
+    pub max_range_m: f64,
+    pub grasp_shell: GraspShell,
+    pub iterations_per_view: usize,
+    /// The hand's orientation along the path (rows of the world rotation matrix) and its balls
+    /// (centre in the TCP frame, radius): a state q is free when every ball, placed at q with
+    /// that rotation, passes CHECK_VISIBLE.
+    pub hand_rotation: [[f64; 3]; 3],
+    pub hand_balls: Vec<([f64; 3], f64)>,
+}
+
+/// An apple the user asked S to take first (`pomona hpirc --target`), by where it is: S takes
+/// the unconnected apple nearest it, within [`FOCUS_RADIUS_M`], and no other.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct HpircFocus(pub Option<DVec3>);
+
+/// How near an apple node must be to the focus to be taken for it, metres.
+const FOCUS_RADIUS_M: f64 = 0.1;
+
 /// What HPIRC did for one blue apple.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Attempt {
@@ -117,6 +159,9 @@ pub struct SearchArm {
     /// One entry per apple HPIRC was run for, in order.
     pub attempts: Vec<Attempt>,
     pub trees: TreeSnapshot,
+    /// The current apple's views and problem, for the export.
+    pub views: Vec<ViewRecord>,
+    pub problem: Option<ProblemRecord>,
 }
 
 fn seed_search(rng: Res<SimRng>, mut s: ResMut<SearchArm>) {
@@ -200,7 +245,15 @@ fn watch(world: &mut World) {
     if world.resource::<SimSettings>().strategy != Strategy::Hpirc {
         return;
     }
-    let Some(target) = unconnected_apples(world).first().copied() else { return };
+    let candidates = unconnected_apples(world);
+    let target = match world.resource::<HpircFocus>().0 {
+        None => candidates.first().copied(),
+        Some(focus) => {
+            let graph = world.resource::<Graph>();
+            candidates.into_iter().filter(|&n| graph.node(n).position.distance(focus) < FOCUS_RADIUS_M).min_by(|&a, &b| graph.node(a).position.distance(focus).total_cmp(&graph.node(b).position.distance(focus)))
+        }
+    };
+    let Some(target) = target else { return };
     let mut s = world.resource_mut::<SearchArm>();
     s.target = Some(target);
     s.search = Search::default();
@@ -212,6 +265,8 @@ fn watch(world: &mut World) {
     s.found_any = false;
     s.cpu_s = 0.0;
     s.trees = TreeSnapshot::default();
+    s.views.clear();
+    s.problem = None;
     set(world, SearchState::Position);
 }
 
@@ -261,7 +316,10 @@ fn arrived(world: &mut World, target: NodeIndex) {
     let (center, radius) = apple(world, target);
     let c = c_positions(world);
     let view = depth_view(&shot);
-    let accepted = sees_apple(&view, center, radius) && c.iter().filter(|(_, p, _)| sees(&view, *p)).count() >= m;
+    let apple_seen = sees_apple(&view, center, radius);
+    let nodes_seen = c.iter().filter(|(_, p, _)| sees(&view, *p)).count();
+    let accepted = apple_seen && nodes_seen >= m;
+    log(world, Event::HpircLook { node: target.index(), apple_seen, nodes_seen, accepted });
     let mut s = world.resource_mut::<SearchArm>();
     s.looks += 1;
     s.shot = Some(shot);
@@ -555,7 +613,29 @@ fn grow_here(world: &mut World) {
         Ok(_) => "found".to_owned(),
         Err(e) => e.clone(),
     };
-    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome });
+    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome.clone() });
+    let joints = arm(world, ArmRole::Search).q.clone();
+    let scene_camera = &scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms").camera;
+    let problem = ProblemRecord {
+        starts: roots.iter().map(|r| r.position.to_array()).collect(),
+        goal: goal.map(|g| g.pregrasp.to_array()),
+        bounds_h: volume,
+        epsilon_m: params.epsilon,
+        clearance_m: scene.spec.planning.margin_m,
+        check_step_m: step,
+        min_range_m: scene_camera.min_range_m,
+        max_range_m: scene_camera.max_range_m,
+        grasp_shell: shell,
+        iterations_per_view: params.max_iterations,
+        hand_rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation).transpose().to_cols_array_2d(),
+        hand_balls: hand_balls.balls.iter().map(|(c, r)| (c.to_array(), *r)).collect(),
+    };
+    {
+        let mut s = world.resource_mut::<SearchArm>();
+        let trees = s.trees.clone();
+        s.views.push(ViewRecord { capture: shot, joints, trees, result: outcome });
+        s.problem = Some(problem);
+    }
     match result {
         Ok(found) => {
             world.resource_mut::<SearchArm>().found = Some(found);

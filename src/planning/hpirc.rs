@@ -20,7 +20,7 @@ use crate::sensing::camera::Intrinsics;
 
 /// G's Cartesian workspace, the paper's 𝒢: the shell r_min ≤ |q − shoulder| ≤ r_max around the
 /// point of the first joint's axis level with the second joint.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GraspShell {
     pub center: DVec3,
     pub r_min: f64,
@@ -56,7 +56,7 @@ impl GraspShell {
 }
 
 /// An axis-aligned box: H, the volume RRT samples are drawn from.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Volume {
     pub min: DVec3,
     pub max: DVec3,
@@ -356,6 +356,23 @@ impl Search {
     }
 }
 
+/// One view's single-view problem, solved afresh (for `pomona hpirc replan`): τa rooted at each
+/// of `starts` that is free in `space`, τb at `goal`, at most `params.max_iterations` iterations.
+/// Returns the path and the iterations it took.
+pub fn solve_view(space: &InImage, starts: &[DVec3], goal: DVec3, params: Params, rng: &mut impl Rng) -> Option<(Vec<DVec3>, usize)> {
+    if !space.free(goal) {
+        return None;
+    }
+    let mut free = starts.iter().copied().filter(|&s| space.free(s));
+    let mut a = Tree::new(space, free.next()?);
+    for s in free {
+        a.add_root(space, s);
+    }
+    let mut b = Tree::new(space, goal);
+    let met = grow(space, &mut a, &mut b, params, rng)?;
+    Some((met.path(&a, &b), met.iterations))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -459,6 +476,26 @@ mod tests {
             assert!(space.motion_free(&pair[0].0, &pair[1].0));
             assert_eq!(pair[1].1, 0);
         }
+    }
+
+    #[test]
+    fn a_single_view_problem_is_solved_from_whichever_start_is_free() {
+        let depth = wall_with_post(70..90, 1.0);
+        let hand = hand();
+        let volume = Volume { min: DVec3::new(-0.8, -0.5, 0.5), max: DVec3::new(0.8, 0.5, 1.9) };
+        let space = InImage { view: view(&depth), shell: shell(), volume, hand: &hand, rotation: DMat3::IDENTITY, step: 0.01 };
+        // The first start lies behind the post, where the image shows nothing.
+        let starts = [DVec3::new(0.0, 0.0, 1.5), DVec3::new(-0.5, 0.0, 1.5)];
+        assert!(!space.free(starts[0]));
+        let goal = DVec3::new(0.5, 0.0, 1.5);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (path, _) = solve_view(&space, &starts, goal, Params { epsilon: 0.05, max_iterations: 2000 }, &mut rng).unwrap();
+        assert_eq!(path[0], starts[1]);
+        assert_eq!(*path.last().unwrap(), goal);
+        assert!(path.windows(2).all(|w| space.motion_free(&w[0], &w[1])));
+        // Nothing free to start from, or a goal behind the post: no path.
+        assert!(solve_view(&space, &starts[..1], goal, Params { epsilon: 0.05, max_iterations: 200 }, &mut rng).is_none());
+        assert!(solve_view(&space, &starts, starts[0], Params { epsilon: 0.05, max_iterations: 200 }, &mut rng).is_none());
     }
 
     #[test]

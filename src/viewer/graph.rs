@@ -1,16 +1,18 @@
 //! The harvest graph drawn over the scene, as in the paper's Figs. 2 and 9: red apple nodes (seen
 //! by G), blue ones (seen only by S), green position nodes; green connectivity and red visibility
 //! edges (visibility edges with a certified approach solid, without it faint). G's current node
-//! has a ring, and the planned path is drawn bright.
+//! has a ring, and the planned path is drawn bright. S's two RRT-Connect trees for the apple it
+//! is working on (τa from C in orange, τb from the pre-grasp point in cyan) and the path they
+//! found (magenta) as in Figs. 10 and 11.
 
 use bevy::prelude::*;
 
-use crate::fsm::Harvester;
+use crate::fsm::{Harvester, SearchArm};
 use crate::graph::{AppleNode, EdgeKind, NodeKind};
 use crate::sim::Graph;
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Update, draw_graph);
+    app.add_systems(Update, (draw_graph, draw_search_trees));
 }
 
 const RED: Color = Color::srgb(0.95, 0.1, 0.1);
@@ -42,5 +44,24 @@ fn draw_graph(harvester: Res<Harvester>, graph: Res<Graph>, mut gizmos: Gizmos) 
         for w in path.nodes.windows(2) {
             gizmos.line(graph.node(w[0]).position.as_vec3(), graph.node(w[1]).position.as_vec3(), Color::srgb(1.0, 0.9, 0.1));
         }
+    }
+}
+
+const ORANGE: Color = Color::srgb(1.0, 0.55, 0.1);
+const CYAN: Color = Color::srgb(0.1, 0.85, 0.95);
+const MAGENTA: Color = Color::srgb(0.95, 0.2, 0.9);
+
+fn draw_search_trees(search: Res<SearchArm>, mut gizmos: Gizmos) {
+    let trees = &search.trees;
+    for (edges, colour) in [(&trees.start, ORANGE.with_alpha(0.6)), (&trees.goal, CYAN.with_alpha(0.6))] {
+        for (a, b) in edges {
+            gizmos.line(a.as_vec3(), b.as_vec3(), colour);
+        }
+    }
+    for w in trees.path.windows(2) {
+        gizmos.line(w[0].as_vec3(), w[1].as_vec3(), MAGENTA);
+    }
+    for p in &trees.path {
+        gizmos.sphere(Isometry3d::from_translation(p.as_vec3()), 0.01, MAGENTA);
     }
 }

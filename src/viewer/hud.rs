@@ -1,4 +1,4 @@
-//! Heads-up text: scene, simulated time, strategy, and the mouse controls.
+//! Heads-up text: scene, simulated time, strategy, both arms' states, and the mouse controls.
 
 use bevy::prelude::*;
 
@@ -26,7 +26,7 @@ fn update_hud(
     clock: Res<SimClock>,
     settings: Res<SimSettings>,
     status: Res<EpisodeStatus>,
-    state: Res<State<crate::fsm::HarvestState>>,
+    states: (Res<State<crate::fsm::HarvestState>>, Res<State<crate::fsm::SearchState>>),
     graph: Res<crate::sim::Graph>,
     harvest: Res<crate::world::Harvest>,
     mut text: Query<&mut Text, With<HudText>>,
@@ -35,13 +35,14 @@ fn update_hud(
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
     let outcome = status.outcome.map_or("running", |o| o.name());
     let line = format!(
-        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom",
+        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | G {} | S {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom",
         scene.geometry.apples.len(),
         settings.strategy.name(),
         settings.seed,
         clock.seconds(&settings),
         clock.tick,
-        state.get().name(),
+        states.0.get().name(),
+        states.1.get().name(),
         graph.apples(crate::graph::AppleNode::Red).len(),
         graph.apples(crate::graph::AppleNode::Blue).len(),
         harvest.picked.len(),
