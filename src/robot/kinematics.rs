@@ -57,62 +57,45 @@ impl Chain {
         self.limits.len()
     }
 
-    /// The tip's pose in the root frame at joint positions `q` (one per moving joint).
-    pub fn forward(&self, q: &[f64]) -> DAffine3 {
+    /// Walks the chain at joint positions `q`: calls `at_joint` with each moving joint's frame
+    /// (in the root frame, before the joint moves), its axis and whether it turns, and returns the
+    /// tip's pose.
+    fn walk(&self, q: &[f64], mut at_joint: impl FnMut(&DAffine3, DVec3, bool)) -> DAffine3 {
         let mut pose = DAffine3::IDENTITY;
         let mut qi = q.iter();
         for (origin, axis, kind) in &self.steps {
             pose *= *origin;
             match kind {
-                JointKind::Revolute | JointKind::Continuous => pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0)),
-                JointKind::Prismatic => pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0)),
+                JointKind::Revolute | JointKind::Continuous => {
+                    at_joint(&pose, *axis, true);
+                    pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0));
+                }
+                JointKind::Prismatic => {
+                    at_joint(&pose, *axis, false);
+                    pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0));
+                }
                 JointKind::Fixed => {}
             }
         }
         pose
     }
 
+    /// The tip's pose in the root frame at joint positions `q` (one per moving joint).
+    pub fn forward(&self, q: &[f64]) -> DAffine3 {
+        self.walk(q, |_, _, _| {})
+    }
+
     /// Where each moving joint is, in the root frame, at joint positions `q`.
     pub fn joint_origins(&self, q: &[f64]) -> Vec<DVec3> {
-        let mut pose = DAffine3::IDENTITY;
         let mut origins = Vec::with_capacity(q.len());
-        let mut qi = q.iter();
-        for (origin, axis, kind) in &self.steps {
-            pose *= *origin;
-            match kind {
-                JointKind::Revolute | JointKind::Continuous => {
-                    origins.push(pose.translation);
-                    pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0));
-                }
-                JointKind::Prismatic => {
-                    origins.push(pose.translation);
-                    pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0));
-                }
-                JointKind::Fixed => {}
-            }
-        }
+        self.walk(q, |pose, _, _| origins.push(pose.translation));
         origins
     }
 
     /// The tip pose and the geometric Jacobian (rows: linear x y z, angular x y z) at `q`.
     fn jacobian(&self, q: &[f64]) -> (DAffine3, Vec<[f64; 6]>) {
-        let mut pose = DAffine3::IDENTITY;
         let mut frames = Vec::with_capacity(q.len());
-        let mut qi = q.iter();
-        for (origin, axis, kind) in &self.steps {
-            pose *= *origin;
-            match kind {
-                JointKind::Revolute | JointKind::Continuous => {
-                    frames.push((pose.translation, pose.matrix3 * *axis, true));
-                    pose *= DAffine3::from_axis_angle(*axis, *qi.next().unwrap_or(&0.0));
-                }
-                JointKind::Prismatic => {
-                    frames.push((pose.translation, pose.matrix3 * *axis, false));
-                    pose *= DAffine3::from_translation(*axis * *qi.next().unwrap_or(&0.0));
-                }
-                JointKind::Fixed => {}
-            }
-        }
+        let pose = self.walk(q, |pose, axis, revolute| frames.push((pose.translation, pose.matrix3 * axis, revolute)));
         let tip = pose.translation;
         let columns = frames
             .into_iter()
