@@ -577,7 +577,12 @@ fn grow_here(world: &mut World) {
     };
     let known_goal = world.resource::<SearchArm>().search.goal;
     let seen = nearest_detection(&shot, center, radius);
-    let goal = known_goal.or_else(|| seen.and_then(|d| choose_goal(world, &shot, d, shell, &hand_balls)));
+    let chosen = match (known_goal, seen) {
+        (Some(g), _) => Ok(g),
+        (None, Some(d)) => choose_goal(world, &shot, d, shell, &hand_balls),
+        (None, None) => Err("the apple is not detected in this view".to_owned()),
+    };
+    let goal = chosen.as_ref().ok().copied();
     let step = scene.spec.planning.check_step_m;
     let volume = scene.spec.hpirc.sampling_volume.as_ref().map(|v| Volume { min: v.min, max: v.max }).or_else(|| {
         let pregrasp = goal.map_or(center, |g| g.pregrasp);
@@ -609,9 +614,10 @@ fn grow_here(world: &mut World) {
     }
     let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
     world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
-    let outcome = match &result {
-        Ok(_) => "found".to_owned(),
-        Err(e) => e.clone(),
+    let outcome = match (&result, &chosen) {
+        (Ok(_), _) => "found".to_owned(),
+        (Err(_), Err(why)) => format!("NoGoal: no approach free ({why})"),
+        (Err(e), Ok(_)) => e.clone(),
     };
     log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome.clone() });
     let joints = arm(world, ArmRole::Search).q.clone();
@@ -656,7 +662,8 @@ fn nearest_detection(shot: &Capture, center: DVec3, radius: f64) -> Option<&Dete
 /// τb's root in this view (from `seen`, S's detection of the apple in it): the first approach, from G's shoulder towards the apple or turned a
 /// little, whose grasp S's image shows free (the apple's own surface aside), whose pre-grasp
 /// point is free for the whole hand, and that G reaches with the arm behind the hand.
-fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: GraspShell, hand_balls: &HandBalls) -> Option<Goal> {
+/// Returns the goal, or how many of the approaches tried failed on which check.
+fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: GraspShell, hand_balls: &HandBalls) -> Result<Goal, String> {
     let (center, radius) = (seen.center, seen.radius);
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let plain = depth_view(shot);
@@ -674,16 +681,27 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
             let pose = DAffine3::from_mat3_translation(rotation, p);
             g.tcp.solve_nearest(&(base_from_world * pose), &g.q).is_ok_and(|q| forearm_behind_hand(hand, &q, &pose).is_ok())
         };
-        GOAL_DIRECTIONS_DEG.iter().find_map(|&(rise, turn)| {
+        let mut failed = std::collections::BTreeMap::new();
+        for &(rise, turn) in &GOAL_DIRECTIONS_DEG {
             let direction = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * u0);
             let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
-            GOAL_ROLLS.iter().find_map(|&roll| {
+            for &roll in &GOAL_ROLLS {
                 let rotation = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
                 let space = InImage { view: plain, shell, volume: everywhere, hand: hand_balls, rotation, step };
-                let ok = space.free(pregrasp) && grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_ok() && reaches(rotation, pregrasp) && reaches(rotation, center);
-                ok.then_some(Goal { rotation, pregrasp })
-            })
-        })
+                let why = if !space.free(pregrasp) {
+                    "pre-grasp point not seen free"
+                } else if grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_err() {
+                    "grasp not seen free"
+                } else if !(reaches(rotation, pregrasp) && reaches(rotation, center)) {
+                    "G cannot reach it with the forearm behind the hand"
+                } else {
+                    return Ok(Goal { rotation, pregrasp });
+                };
+                *failed.entry(why).or_insert(0) += 1;
+            }
+        }
+        let counts: Vec<String> = failed.iter().map(|(why, n)| format!("{why} ×{n}")).collect();
+        Err(counts.join(", "))
     })
 }
 
