@@ -112,12 +112,16 @@ fn with_every_apple_picked_the_harvest_concludes() {
 
 #[test]
 fn two_runs_with_the_same_seed_report_the_same() {
-    let run = || {
-        let mut report = run_episode(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), ..grasp_only() }, |_| {});
-        report.wall_time_s = 0.0;
-        serde_json::to_string(&report).unwrap()
-    };
-    assert_eq!(run(), run());
+    for strategy in [Strategy::GraspOnly, Strategy::Hpirc] {
+        let run = || {
+            let mut report = run_episode(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), strategy: Some(strategy), ..Default::default() }, |_| {});
+            // Wall-clock and CPU times are reported, never decided on.
+            report.wall_time_s = 0.0;
+            report.planning_time_ms = None;
+            serde_json::to_string(&report).unwrap()
+        };
+        assert_eq!(run(), run(), "{strategy:?}");
+    }
 }
 
 #[test]

@@ -174,7 +174,7 @@ impl fmt::Display for RunReport {
         writeln!(f, "apples    {}", fates.join(", "))?;
         if let (Some(attempts), Some(successes)) = (self.hpirc_attempts, self.hpirc_successes) {
             let ms = self.planning_time_ms.as_ref().map_or(0.0, |p| p.total);
-            writeln!(f, "hpirc     {successes} of {attempts} blue apples joined to C, {ms:.0} ms planning (CPU)")?;
+            writeln!(f, "hpirc     {successes} of {attempts} apples outside C joined to it, {ms:.0} ms planning (CPU)")?;
         }
         writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
         let s_wood = self.search_contacts.by_touched.get("wood").copied().unwrap_or(0);
