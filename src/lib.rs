@@ -6,6 +6,7 @@
 
 pub mod app;
 pub mod audit;
+pub mod bench;
 pub mod export;
 pub mod fsm;
 pub mod graph;

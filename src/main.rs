@@ -95,8 +95,27 @@ enum Command {
         #[arg(long)]
         verify: bool,
     },
-    /// Run many seeded episodes in parallel and write results.csv, summary.json and plots.
-    Bench,
+    /// Run many seeded episodes in parallel and write results.csv and summary.json.
+    Bench {
+        /// Scene files, or patterns with a `*` in the file name (scenes/*.ron), comma separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        scenes: Vec<String>,
+        /// Seeds, as A..B (B excluded): seed N runs as --seed N --tree-seed N.
+        #[arg(long, default_value = "0..10", value_parser = parse_range)]
+        seeds: std::ops::Range<u64>,
+        /// Strategies, comma separated.
+        #[arg(long, value_delimiter = ',', value_enum, default_value = "hpirc,grasp-only")]
+        strategies: Vec<Strategy>,
+        /// Episodes run at once (default: the machine's cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// End each episode after this many simulated seconds (default: the scene's).
+        #[arg(long, value_name = "SECONDS")]
+        max_sim_time: Option<f64>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Export one HPIRC attempt as a planning problem (`hpirc SCENE --out DIR`), or re-solve one
     /// of its views with our RRT-Connect (`hpirc replan DIR --view K`).
     #[command(args_conflicts_with_subcommands = true)]
@@ -258,7 +277,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         }
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { .. } => Err(not_yet("replay")),
-        Command::Bench => Err(not_yet("bench")),
+        Command::Bench { scenes, seeds, strategies, jobs, max_sim_time, out } => bench(&scenes, seeds, &strategies, jobs, max_sim_time, &out),
         Command::Hpirc { replan: Some(HpircCommand::Replan { dir, view, seeds, json }), .. } => hpirc_replan(&dir, view, seeds, json),
         Command::Hpirc { replan: None, scene, target, out, episode } => {
             let (Some(scene), Some(out)) = (scene, out) else {
@@ -290,6 +309,37 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             sense(load(&scene)?, role, joints, noise.map(|n| matches!(n, OnOff::On)), repeat, &out)
         }
     }
+}
+
+/// `pomona bench`: every episode, in parallel, into `results.csv` and `summary.json`, with a
+/// progress line and an ETA on stderr.
+fn bench(scenes: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], jobs: Option<usize>, max_sim_time: Option<f64>, out: &Path) -> Result<ExitCode, Failure> {
+    use pomona::bench::{Row, episodes, run, summarize, write_csv};
+    let bad = |e: pomona::bench::BenchError| Failure { message: e.to_string(), status: 2 };
+    let list = episodes(scenes, seeds, strategies).map_err(bad)?;
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let show = std::io::stderr().is_terminal();
+    let reports = run(&list, jobs, max_sim_time, |done, total| {
+        if show {
+            let elapsed = started.elapsed().as_secs_f64();
+            let eta = elapsed / done as f64 * (total - done) as f64;
+            eprint!("\r{done}/{total} episodes, {elapsed:.0} s, about {eta:.0} s to go   ");
+            let _ = std::io::stderr().flush();
+        }
+    });
+    if show {
+        eprintln!();
+    }
+    let rows: Vec<Row> = reports.iter().map(Row::from_report).collect();
+    std::fs::create_dir_all(out).map_err(|e| io_failure(out, e))?;
+    let csv_path = out.join("results.csv");
+    std::fs::write(&csv_path, write_csv(&rows).map_err(|e| io_failure(&csv_path, e))?).map_err(|e| io_failure(&csv_path, e))?;
+    let summary_path = out.join("summary.json");
+    let summary = serde_json::to_string_pretty(&summarize(&rows)).map_err(|e| io_failure(&summary_path, e))?;
+    std::fs::write(&summary_path, summary + "\n").map_err(|e| io_failure(&summary_path, e))?;
+    println!("{} episodes on {jobs} jobs in {:.1} s: {} and {}", rows.len(), started.elapsed().as_secs_f64(), csv_path.display(), summary_path.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn export_failure(e: pomona::export::ExportError) -> Failure {

@@ -85,7 +85,7 @@ fn a_missing_scene_file_is_exit_status_2() {
 
 #[test]
 fn commands_of_later_issues_say_so() {
-    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"], &["bench"], &["run", "scenes/lab.ron", "--headless", "--strategy", "oracle"]] {
+    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"], &["run", "scenes/lab.ron", "--headless", "--strategy", "oracle"]] {
         let out = pomona(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"), "{args:?}");
@@ -182,4 +182,39 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "Z", "--out", out_arg]);
     assert_eq!(out.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_rows_do_not_depend_on_the_number_of_jobs_and_the_summary_comes_from_them() {
+    let base = std::env::temp_dir().join(format!("pomona-bench-{}", std::process::id()));
+    let run = |jobs: &str| {
+        let out = base.join(jobs);
+        let o = pomona(&["bench", "--scenes", "scenes/orchard.ron,scenes/paper_sim.ron", "--seeds", "0..2", "--strategies", "hpirc,grasp-only", "--max-sim-time", "12", "--jobs", jobs, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        (pomona::bench::rows_from_csv(&csv).unwrap(), summary)
+    };
+    let (one, summary) = run("1");
+    let (two, _) = run("2");
+    assert_eq!(one.len(), 8, "2 scenes × 2 seeds × 2 strategies");
+    let strip = |rows: &[pomona::bench::Row]| rows.iter().cloned().map(|mut r| { r.wall_time_s = 0.0; r.planning_time_ms.clear(); r }).collect::<Vec<_>>();
+    assert_eq!(strip(&one), strip(&two), "the same rows on one job and on two");
+    // Seeds vary the procedural tree (trees 0 and 1 differ), not the explicit scene.
+    let of = |scene: &str| one.iter().filter(|r| r.scene.contains(scene) && r.strategy == "grasp-only").map(|r| (r.apples_total, r.apples_in_reach, r.ticks)).collect::<Vec<_>>();
+    let (orchard, paper) = (of("orchard"), of("paper_sim"));
+    assert_ne!(orchard[0], orchard[1], "{orchard:?}");
+    assert_eq!(paper[0].0, paper[1].0);
+    // The summary is the rows' summary: recomputed from results.csv, it is the same (wall
+    // times to the last bit that survives JSON).
+    let recomputed = serde_json::to_value(pomona::bench::summarize(&one)).unwrap();
+    let wall = |v: &mut serde_json::Value| v.as_array_mut().unwrap().iter_mut().map(|s| s["wall_time_s_per_episode"].take().as_f64().unwrap()).collect::<Vec<f64>>();
+    let (mut written, mut recomputed) = (summary.clone(), recomputed);
+    let (a, b) = (wall(&mut written), wall(&mut recomputed));
+    assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9), "{a:?} {b:?}");
+    assert_eq!(written, recomputed);
+    assert_eq!(summary.as_array().unwrap().len(), 4, "per strategy and scene");
+    let out = pomona(&["bench", "--scenes", "scenes/nothing*.ron", "--out", base.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&base);
 }

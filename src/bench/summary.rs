@@ -1,0 +1,228 @@
+//! The bench's rows and their summary. Pure: no Bevy. `summary.json` is computed from the rows
+//! alone, so it can be recomputed from `results.csv`.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::RunReport;
+
+/// One episode, as a row of `results.csv`. Wall and CPU times are the only columns that differ
+/// between runs of the same inputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub scene: String,
+    pub seed: u64,
+    pub strategy: String,
+    pub outcome: String,
+    pub apples_total: usize,
+    pub apples_in_reach: usize,
+    pub apples_picked: usize,
+    pub apples_detected_red: usize,
+    pub apples_detected_blue: usize,
+    pub apples_red_in_c: usize,
+    /// Empty for strategies without HPIRC.
+    pub hpirc_attempts: Option<u32>,
+    pub hpirc_successes: Option<u32>,
+    pub path_length_m: f64,
+    /// G's contacts with wood.
+    pub collisions: u32,
+    pub contacts: u32,
+    pub contacts_leaf: u32,
+    pub contacts_apple: u32,
+    pub contacts_other_arm: u32,
+    pub search_contacts: u32,
+    pub search_contacts_wood: u32,
+    /// G's wood contacts by what G was doing (the edge kind it travelled, or reach, grasp, drop).
+    pub wood_scan: u32,
+    pub wood_vantage: u32,
+    pub wood_travelled: u32,
+    pub wood_certified: u32,
+    pub wood_reach: u32,
+    pub wood_grasp: u32,
+    pub wood_drop: u32,
+    pub wood_idle: u32,
+    pub sim_time_s: f64,
+    pub ticks: u64,
+    /// The time split: simulated seconds of scanning, and of everything after.
+    pub scan_time_s: f64,
+    pub harvest_time_s: f64,
+    pub cycle_time_s: Option<f64>,
+    pub wall_time_s: f64,
+    /// HPIRC's CPU time per attempt, milliseconds, `;`-separated.
+    pub planning_time_ms: String,
+}
+
+impl Row {
+    pub fn from_report(r: &RunReport) -> Self {
+        let touched = |k: &str| r.contacts.by_touched.get(k).copied().unwrap_or(0);
+        let wood = |k: &str| r.contacts.wood_by_activity.get(k).copied().unwrap_or(0);
+        let scan = r.state_time_s.as_ref().and_then(|s| s.get("SIMPLESCAN").copied()).unwrap_or(0.0);
+        Row {
+            scene: r.scene.clone(),
+            seed: r.seed,
+            strategy: r.strategy.clone(),
+            outcome: r.outcome.name().to_owned(),
+            apples_total: r.apples_total,
+            apples_in_reach: r.apples_in_reach.unwrap_or(0),
+            apples_picked: r.apples_picked.unwrap_or(0),
+            apples_detected_red: r.apples_detected_red.unwrap_or(0),
+            apples_detected_blue: r.apples_detected_blue.unwrap_or(0),
+            apples_red_in_c: r.apples_red_in_c,
+            hpirc_attempts: r.hpirc_attempts,
+            hpirc_successes: r.hpirc_successes,
+            path_length_m: r.path_length_m.unwrap_or(0.0),
+            collisions: r.collisions.unwrap_or(0),
+            contacts: r.contacts.total,
+            contacts_leaf: touched("leaf"),
+            contacts_apple: touched("apple"),
+            contacts_other_arm: touched("other_arm"),
+            search_contacts: r.search_contacts.total,
+            search_contacts_wood: r.search_contacts.by_touched.get("wood").copied().unwrap_or(0),
+            wood_scan: wood("scan"),
+            wood_vantage: wood("vantage"),
+            wood_travelled: wood("travelled"),
+            wood_certified: wood("certified"),
+            wood_reach: wood("reach"),
+            wood_grasp: wood("grasp"),
+            wood_drop: wood("drop"),
+            wood_idle: wood("idle"),
+            sim_time_s: r.sim_time_s,
+            ticks: r.ticks,
+            scan_time_s: scan,
+            harvest_time_s: r.sim_time_s - scan,
+            cycle_time_s: r.cycle_time_s,
+            wall_time_s: r.wall_time_s,
+            planning_time_ms: r.planning_time_ms.as_ref().map_or_else(String::new, |p| p.per_attempt.iter().map(|t| format!("{t:.3}")).collect::<Vec<_>>().join(";")),
+        }
+    }
+}
+
+/// `results.csv`, header first.
+pub fn write_csv(rows: &[Row]) -> Result<String, csv::Error> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| e.into_error())?;
+    Ok(String::from_utf8(bytes).expect("the rows are UTF-8"))
+}
+
+/// `results.csv` read back.
+pub fn rows_from_csv(text: &str) -> Result<Vec<Row>, csv::Error> {
+    csv::Reader::from_reader(text.as_bytes()).deserialize().collect()
+}
+
+/// A proportion with its 95 % Wilson score interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rate {
+    pub successes: u64,
+    pub trials: u64,
+    pub rate: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+}
+
+impl Rate {
+    pub fn new(successes: u64, trials: u64) -> Self {
+        if trials == 0 {
+            return Rate { successes, trials, rate: None, ci95: None };
+        }
+        let (n, p, z) = (trials as f64, successes as f64 / trials as f64, 1.959_963_984_540_054);
+        let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+        let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+        // At 0 and at n the bound is exactly 0 or 1; rounding would leave a hair of it.
+        let lo = if successes == 0 { 0.0 } else { (centre - half).max(0.0) };
+        let hi = if successes == trials { 1.0 } else { (centre + half).min(1.0) };
+        Rate { successes, trials, rate: Some(p), ci95: Some([lo, hi]) }
+    }
+}
+
+/// Median and 95th percentile (nearest rank), `None` for no values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    pub n: usize,
+    pub median: Option<f64>,
+    pub p95: Option<f64>,
+}
+
+impl Spread {
+    pub fn of(mut values: Vec<f64>) -> Self {
+        values.sort_by(f64::total_cmp);
+        let rank = |q: f64| values.get(((q * values.len() as f64).ceil() as usize).saturating_sub(1)).copied();
+        Spread { n: values.len(), median: rank(0.5), p95: rank(0.95) }
+    }
+}
+
+/// One strategy on one scene, over its episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub strategy: String,
+    pub scene: String,
+    pub episodes: usize,
+    /// Picked / in reach, pooled over the episodes, with its Wilson interval.
+    pub harvest_rate: Rate,
+    /// Joined / tried, pooled; `None` for strategies without HPIRC.
+    pub hpirc_success_rate: Option<Rate>,
+    pub planning_time_ms: Spread,
+    pub wood_contacts_per_episode: f64,
+    pub search_wood_contacts_per_episode: f64,
+    pub cycle_time_s: Spread,
+    pub wall_time_s_per_episode: f64,
+}
+
+/// The summary of `rows`, per strategy and scene, in that order.
+pub fn summarize(rows: &[Row]) -> Vec<Summary> {
+    let mut groups: BTreeMap<(String, String), Vec<&Row>> = BTreeMap::new();
+    for r in rows {
+        groups.entry((r.strategy.clone(), r.scene.clone())).or_default().push(r);
+    }
+    groups
+        .into_iter()
+        .map(|((strategy, scene), rows)| {
+            let n = rows.len();
+            let sum = |f: &dyn Fn(&Row) -> u64| rows.iter().map(|r| f(r)).sum::<u64>();
+            let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n as f64;
+            let hpirc = rows.iter().all(|r| r.hpirc_attempts.is_some()).then(|| {
+                Rate::new(sum(&|r| r.hpirc_successes.unwrap_or(0) as u64), sum(&|r| r.hpirc_attempts.unwrap_or(0) as u64))
+            });
+            let times: Vec<f64> = rows.iter().flat_map(|r| r.planning_time_ms.split(';').filter_map(|t| t.parse().ok())).collect();
+            Summary {
+                strategy,
+                scene,
+                episodes: n,
+                harvest_rate: Rate::new(sum(&|r| r.apples_picked as u64), sum(&|r| r.apples_in_reach as u64)),
+                hpirc_success_rate: hpirc,
+                planning_time_ms: Spread::of(times),
+                wood_contacts_per_episode: mean(&|r| r.collisions as f64),
+                search_wood_contacts_per_episode: mean(&|r| r.search_contacts_wood as f64),
+                cycle_time_s: Spread::of(rows.iter().filter_map(|r| r.cycle_time_s).collect()),
+                wall_time_s_per_episode: mean(&|r| r.wall_time_s),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wilson_interval_matches_published_values() {
+        // 8 of 10: 0.8, interval (0.490, 0.943) (Wilson, 1927; as tabulated by Newcombe, 1998).
+        let r = Rate::new(8, 10);
+        let [lo, hi] = r.ci95.unwrap();
+        assert!((lo - 0.4902).abs() < 1e-3 && (hi - 0.9433).abs() < 1e-3, "{lo} {hi}");
+        // 0 of 20 still has an upper bound above zero.
+        let [lo, hi] = Rate::new(0, 20).ci95.unwrap();
+        assert_eq!(lo, 0.0);
+        assert!((hi - 0.1611).abs() < 1e-3, "{hi}");
+        assert_eq!(Rate::new(0, 0).rate, None);
+    }
+
+    #[test]
+    fn spreads_take_the_nearest_rank() {
+        let s = Spread::of((1..=20).map(f64::from).collect());
+        assert_eq!((s.median, s.p95), (Some(10.0), Some(19.0)));
+        assert_eq!(Spread::of(vec![]).median, None);
+    }
+}
