@@ -139,6 +139,7 @@ pub struct Attempt {
 #[derive(Resource, Default)]
 pub struct SearchArm {
     rng: Option<ChaCha8Rng>,
+    facts: Option<ArmFacts>,
     pub target: Option<NodeIndex>,
     search: Search,
     /// Ranked poses still to try from the current draw: camera pose and S's joints there.
@@ -450,14 +451,33 @@ pub(super) struct SearchSwept(Vec<(DVec3, f64)>);
 /// Balls: world centre, radius.
 type Balls = Vec<(DVec3, f64)>;
 
-/// S's link balls and hand balls (from its URDF, with the margin) at joints `q` (world).
-fn search_balls(world: &mut World, q: &[f64]) -> (Balls, Balls) {
+/// What HPIRC plans with that never changes in a run, taken from the arms' URDFs once: G's
+/// workspace shell, G's hand balls and S's (TCP frame, with the scene's margin).
+#[derive(Clone, Debug)]
+struct ArmFacts {
+    grasp_shell: GraspShell,
+    grasp_hand: HandBalls,
+    search_hand: Balls,
+}
+
+fn arm_facts(world: &mut World) -> ArmFacts {
+    if let Some(facts) = world.resource::<SearchArm>().facts.clone() {
+        return facts;
+    }
+    let hand_balls = |hand: &crate::planning::approach::Hand| -> Balls { hand.extent.balls().into_iter().map(|(c, r)| (c, r + hand.margin)).collect() };
+    let (grasp_shell, grasp_hand) = with_hand(world, ArmRole::Grasp, |hand, g| (GraspShell::of_chain(&g.tcp.chain, &g.world_from_base), HandBalls { balls: hand_balls(hand) }));
+    let search_hand = with_hand(world, ArmRole::Search, |hand, _| hand_balls(hand));
+    let facts = ArmFacts { grasp_shell, grasp_hand, search_hand };
+    world.resource_mut::<SearchArm>().facts = Some(facts.clone());
+    facts
+}
+
+/// S's link balls and hand balls (`hand`, TCP frame) at joints `q` (world).
+fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
     let links = arm_segments(world, ArmRole::Search, Some(q));
-    with_hand(world, ArmRole::Search, |hand, s| {
-        let tcp = s.world_from_base * s.tcp.chain.forward(q);
-        let hand_balls = hand.extent.balls().into_iter().map(|(c, r)| (tcp.transform_point3(c), r + hand.margin)).collect();
-        (segment_balls(&links, LINK_BALL_RADIUS_M, LINK_BALL_SPACING_M), hand_balls)
-    })
+    let s = arm(world, ArmRole::Search);
+    let tcp = s.world_from_base * s.tcp.chain.forward(q);
+    (segment_balls(&links, LINK_BALL_RADIUS_M, LINK_BALL_SPACING_M), hand.iter().map(|&(c, r)| (tcp.transform_point3(c), r)).collect())
 }
 
 /// Whether S's joint move from where it stands to `goal` may be made, from S's own frames
@@ -470,9 +490,10 @@ fn search_balls(world: &mut World, q: &[f64]) -> (Balls, Balls) {
 ///
 /// G's arm, in those frames, blocks like anything else.
 pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
+    let hand = arm_facts(world).search_hand;
     if world.resource::<SearchSwept>().0.is_empty() {
         let q = arm(world, ArmRole::Search).q.clone();
-        let start = search_balls(world, &q).1;
+        let start = search_balls(world, &hand, &q).1;
         world.resource_mut::<SearchSwept>().0 = start;
     }
     let frames = std::mem::take(&mut world.resource_mut::<super::look::SearchFrames>().0);
@@ -483,15 +504,16 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         (s.q.clone(), s.world_from_camera)
     };
     let near_field = frames.last().map_or(0.0, |f| f.range.min as f64);
-    let in_near_field = |c: DVec3, r: f64| {
-        let p = camera.inverse().transform_point3(c);
-        p.z + r <= near_field + r && p.truncate().length() <= near_field
+    let camera_from_world = camera.inverse();
+    let in_near_field = |c: DVec3| {
+        let p = camera_from_world.transform_point3(c);
+        p.z <= near_field && p.truncate().length() <= near_field
     };
-    let hand_ok = |c: DVec3, r: f64| swept.iter().any(|&(s, rs)| rs >= r && s.distance(c) <= SWEPT_TOLERANCE_M + (rs - r)) || in_near_field(c, r) || seen_free(&views, c, r);
+    let hand_ok = |c: DVec3, r: f64| swept.iter().any(|&(s, rs)| rs >= r && s.distance(c) <= SWEPT_TOLERANCE_M + (rs - r)) || in_near_field(c) || seen_free(&views, c, r);
     let arm_ok = |c: DVec3, r: f64| !views.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
     let free = joint_path(&q, goal).iter().all(|qi| {
-        let (links, hand) = search_balls(world, qi);
-        hand.iter().all(|&(c, r)| hand_ok(c, r)) && links.iter().all(|&(c, r)| arm_ok(c, r))
+        let (links, hand_balls) = search_balls(world, &hand, qi);
+        hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && links.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(views);
     world.resource_mut::<super::look::SearchFrames>().0 = frames;
@@ -506,7 +528,8 @@ pub(super) fn move_search(world: &mut World, goal: &[f64]) -> bool {
     if arm(world, ArmRole::Search).move_joints(goal).is_err() {
         return false;
     }
-    let balls: Vec<(DVec3, f64)> = joint_path(&q, goal).iter().flat_map(|qi| search_balls(world, qi).1).collect();
+    let hand = arm_facts(world).search_hand;
+    let balls: Balls = joint_path(&q, goal).iter().flat_map(|qi| search_balls(world, &hand, qi).1).collect();
     world.resource_mut::<SearchSwept>().0.extend(balls);
     true
 }
@@ -552,16 +575,6 @@ fn segment_distance(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> f64 {
     (a0 + d1 * s).distance(b0 + d2 * t)
 }
 
-/// G's kinematic facts HPIRC plans with: its workspace shell, and its hand's balls (with the
-/// scene's margin).
-fn grasp_planning_facts(world: &mut World) -> (GraspShell, HandBalls) {
-    with_hand(world, ArmRole::Grasp, |hand, g| {
-        let shell = GraspShell::of_chain(&g.tcp.chain, &g.world_from_base);
-        let balls = hand.extent.balls().into_iter().map(|(c, r)| (c, r + hand.margin)).collect();
-        (shell, HandBalls { balls })
-    })
-}
-
 /// GROW: K iterations in S's current image, on the trees kept from this apple's earlier views.
 fn grow_here(world: &mut World) {
     let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
@@ -569,7 +582,7 @@ fn grow_here(world: &mut World) {
     let started = thread_cpu_seconds();
     let scene = world.resource::<CurrentScene>().0.clone();
     let (center, radius) = apple(world, target);
-    let (shell, hand_balls) = grasp_planning_facts(world);
+    let ArmFacts { grasp_shell: shell, grasp_hand: hand_balls, .. } = arm_facts(world);
     let c = c_positions(world);
     let roots: Vec<Root> = {
         let g = arm(world, ArmRole::Grasp);
