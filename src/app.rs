@@ -215,7 +215,7 @@ pub fn verify_recording(recording: &crate::replay::Recording, file: &str, assets
     let label = format!("{file} (scene {})", h.scene_path);
     let mut scene = crate::scene::load_scene_str(&h.scene_ron, &label, assets_dir).map_err(|error| VerifyError::Scene { file: file.to_owned(), error })?;
     scene.path = h.scene_path.clone().into();
-    let strategy = [Strategy::Hpirc, Strategy::GraspOnly].into_iter().find(|s| s.name() == h.strategy).ok_or_else(|| VerifyError::Strategy { file: file.to_owned(), strategy: h.strategy.clone() })?;
+    let strategy = Strategy::ALL.into_iter().find(|s| s.name() == h.strategy).ok_or_else(|| VerifyError::Strategy { file: file.to_owned(), strategy: h.strategy.clone() })?;
     let options = RunOptions { seed: Some(h.seed), strategy: Some(strategy), max_sim_time_s: Some(h.max_sim_time_s) };
     let rerun = run_episode_logged(Arc::new(scene), options, true, |_| {}).recording.expect("recorded");
     Ok(crate::replay::first_divergence(&recording.ticks, &rerun.ticks))
@@ -267,6 +267,12 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
     let attempts_with_wood = attempts.iter().filter(|(a, b)| wood_ticks.iter().any(|t| (*a..=*b).contains(t))).count();
     let search_frames = world.resource::<EventLog>().0.iter().filter(|e| matches!(e.event, crate::sim::Event::Frame { camera: "search", .. })).count();
     let hpirc = (settings.strategy == crate::sim::Strategy::Hpirc).then(|| &world.resource::<crate::fsm::SearchArm>().attempts);
+    // Planning time is HPIRC's, or the oracle's; G alone plans nothing but its approaches.
+    let planned = match settings.strategy {
+        crate::sim::Strategy::Hpirc => hpirc,
+        crate::sim::Strategy::Oracle => Some(&world.resource::<crate::fsm::OracleRun>().attempts),
+        crate::sim::Strategy::GraspOnly => None,
+    };
     RunReport {
         scene: scene.path.display().to_string(),
         seed: settings.seed,
@@ -283,7 +289,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         pick_attempts_with_wood: attempts_with_wood as u32,
         hpirc_attempts: hpirc.map(|a| a.len() as u32),
         hpirc_successes: hpirc.map(|a| a.iter().filter(|a| a.found).count() as u32),
-        planning_time_ms: hpirc.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).sum(), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),
+        planning_time_ms: planned.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).sum(), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),
         path_length_m: Some(harvester.path_length_m),
         collisions: Some(contacts.by_touched.get("wood").copied().unwrap_or(0)),
         contacts,
@@ -292,7 +298,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         wall_time_s,
         time_split_s: {
             let split = world.resource::<crate::sim::TimeSplit>();
-            let planning = hpirc.map_or(0.0, |a| a.iter().map(|a| a.planning_time_ms).sum::<f64>() / 1e3);
+            let planning = planned.map_or(0.0, |a| a.iter().map(|a| a.planning_time_ms).sum::<f64>() / 1e3);
             crate::metrics::WallSplit::new(wall_time_s, split.ray_casting_s, split.detection_s, planning, split.physics_s)
         },
         state_time_s: Some(harvester.state_ticks.iter().map(|(k, t)| ((*k).to_owned(), *t as f64 * settings.timestep_s)).collect()),
@@ -317,5 +323,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
             })
             .collect(),
         unmatched_nodes,
+        accounting_breaches: world.resource::<crate::audit::AppleAccounting>().breaches,
+        accounting_first_breaches: world.resource::<crate::audit::AppleAccounting>().first.clone(),
     }
 }

@@ -23,8 +23,76 @@ use crate::sensing::{Surface, preview, surfaces};
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<GroundTruth>()
         .init_resource::<GraspMisses>()
+        .init_resource::<AppleAccounting>()
         .add_systems(PostStartup, compute_ground_truth)
-        .add_systems(FixedUpdate, record_grasp_misses.in_set(SimSystems::Audit));
+        .add_systems(FixedUpdate, (record_grasp_misses, check_apple_accounting).chain().in_set(SimSystems::Audit));
+}
+
+/// Breaches of the apple accounting, from the truth, tick by tick: every apple of the scene is
+/// one body in exactly one place (on its stem, held, falling, fallen, in the bin); the apples
+/// held are the grippers' and hang from no stem; those in the bin and fallen are the harvest's
+/// lists, each once; an apple in the bin lies inside it. The first few are kept, with their
+/// tick; `breaches` counts them all.
+#[derive(Resource, Debug, Default)]
+pub struct AppleAccounting {
+    pub breaches: u64,
+    pub first: Vec<(u64, String)>,
+}
+
+const BREACHES_KEPT: usize = 10;
+
+#[allow(clippy::type_complexity)]
+fn check_apple_accounting(
+    clock: Res<SimClock>,
+    scene: Res<CurrentScene>,
+    harvest: Res<crate::world::Harvest>,
+    apples: Query<(Entity, &Apple, &Transform, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Option<&bevy_rapier3d::prelude::ImpulseJoint>)>,
+    grippers: Query<&crate::robot::Gripper>,
+    mut accounting: ResMut<AppleAccounting>,
+) {
+    let total = scene.0.geometry.apples.len();
+    let mut breaches = Vec::new();
+    let mut seen = vec![0u32; total];
+    let held_by_grippers: Vec<Entity> = grippers.iter().filter_map(|g| g.holding.map(|h| h.0)).collect();
+    let bin = &scene.0.spec.bin;
+    let listed = |list: &[(usize, u64)], i: usize| list.iter().filter(|(a, _)| *a == i).count();
+    for (entity, apple, transform, held, in_bin, fallen, falling, stem) in &apples {
+        let i = apple.index;
+        // A cut stem is a joint with no locked axis (see `robot::gripper`).
+        let on_stem = stem.is_some_and(|j| !AsRef::<bevy_rapier3d::prelude::GenericJoint>::as_ref(&j.data).locked_axes().is_empty());
+        if i >= total {
+            breaches.push(format!("an apple body has index {i}; the scene has {total}"));
+            continue;
+        }
+        seen[i] += 1;
+        let places = [held, in_bin, fallen, falling].iter().filter(|f| **f).count();
+        if places > 1 {
+            breaches.push(format!("apple {i} is in {places} places at once (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling})"));
+        }
+        if held != held_by_grippers.contains(&entity) {
+            breaches.push(format!("apple {i}: held {held}, but {} gripper holds it", if held { "no" } else { "a" }));
+        }
+        if on_stem && places > 0 {
+            breaches.push(format!("apple {i} is off its tree (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling}) yet hangs from its stem"));
+        }
+        if in_bin != (listed(&harvest.picked, i) == 1) || listed(&harvest.picked, i) > 1 {
+            breaches.push(format!("apple {i}: in the bin {in_bin}, listed as picked {} times", listed(&harvest.picked, i)));
+        }
+        if fallen != (listed(&harvest.fallen, i) == 1) || listed(&harvest.fallen, i) > 1 {
+            breaches.push(format!("apple {i}: fallen {fallen}, listed as fallen {} times", listed(&harvest.fallen, i)));
+        }
+        let d = transform.translation.as_dvec3() - bin.position;
+        let half = bin.half_extents;
+        if in_bin && !(d.x.abs() < half.x && d.y.abs() < half.y && d.z > 0.0 && d.z < 2.0 * half.z) {
+            breaches.push(format!("apple {i} counts as picked but lies outside the bin, at {:.3?}", transform.translation.to_array()));
+        }
+    }
+    for (i, n) in seen.iter().enumerate().filter(|(_, n)| **n != 1) {
+        breaches.push(format!("apple {i} is {n} bodies"));
+    }
+    accounting.breaches += breaches.len() as u64;
+    let room = BREACHES_KEPT.saturating_sub(accounting.first.len());
+    accounting.first.extend(breaches.into_iter().take(room).map(|b| (clock.tick, b)));
 }
 
 /// For each grasp that closed on nothing: the tick, the nearest apple (scene index) and how far

@@ -27,7 +27,7 @@ struct EpisodeArgs {
     /// Seed of the run's random number generator (default: the scene's `simulation.seed`).
     #[arg(long)]
     seed: Option<u64>,
-    /// How G reaches apples (`oracle` is not built yet and is refused).
+    /// How G reaches apples.
     #[arg(long, value_enum, default_value = "hpirc")]
     strategy: Strategy,
     /// Replace a procedural scene's tree and apple seeds by seeds derived from N.
@@ -275,11 +275,6 @@ fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, 
 }
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
-    if let Command::View { episode, .. } | Command::Run { episode, .. } | Command::Hpirc { episode, .. } = &command
-        && episode.strategy == Strategy::Oracle
-    {
-        return Err(not_yet(&format!("--strategy {}", episode.strategy.name())));
-    }
     match command {
         Command::View { scene, screenshot, frames, size, episode } => {
             let scene = load_episode(&scene, &episode)?;

@@ -24,6 +24,8 @@ pub enum Strategy {
 }
 
 impl Strategy {
+    pub const ALL: [Strategy; 3] = [Strategy::Hpirc, Strategy::GraspOnly, Strategy::Oracle];
+
     pub fn name(self) -> &'static str {
         match self {
             Strategy::Hpirc => "hpirc",
@@ -248,6 +250,8 @@ pub enum Event {
     HpircLook { node: usize, apple_seen: bool, nodes_seen: usize, accepted: bool },
     /// HPIRC is done with an apple node.
     Hpirc { attempt: crate::fsm::Attempt },
+    /// The oracle planned for an apple node (once per pass that took it up).
+    Oracle { attempt: crate::fsm::Attempt },
     /// An apple node got its outcome.
     Outcome { node: usize, outcome: crate::graph::NodeOutcome },
 }

@@ -112,7 +112,7 @@ fn with_every_apple_picked_the_harvest_concludes() {
 
 #[test]
 fn two_runs_with_the_same_seed_report_the_same() {
-    for strategy in [Strategy::GraspOnly, Strategy::Hpirc] {
+    for strategy in Strategy::ALL {
         let run = || {
             let mut report = run_episode(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), strategy: Some(strategy), ..Default::default() }, |_| {});
             // Wall-clock and CPU times are reported, never decided on.
@@ -146,13 +146,39 @@ fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
 }
 
 #[test]
+fn the_oracle_harvests_the_paper_scenes_from_the_truth_without_a_single_image() {
+    for path in ["scenes/lab.ron", "scenes/paper_sim.ron"] {
+        let options = RunOptions { strategy: Some(Strategy::Oracle), ..Default::default() };
+        let run = pomona::app::run_episode_logged(common::scene(path), options, false, |_| {});
+        let report = &run.report;
+        assert_eq!(report.strategy, "oracle");
+        assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
+        assert_eq!(report.outcome, Outcome::Harvested, "{path}");
+        assert_eq!(report.collisions, Some(0), "{path}: {:?}", report.contacts);
+        assert_eq!(report.contacts.by_touched.get("other_arm"), None, "{path}: {:?}", report.contacts);
+        // No camera is used: neither arm takes a frame, and nothing scans.
+        assert!(!run.events.iter().any(|e| matches!(e.event, pomona::sim::Event::Frame { .. })), "{path}");
+        assert_eq!(report.state_time_s.as_ref().unwrap().get("SIMPLESCAN"), None, "{path}");
+        // The numbers are the oracle's, never HPIRC's.
+        assert_eq!((report.hpirc_attempts, report.hpirc_successes), (None, None), "{path}");
+        let planning = report.planning_time_ms.as_ref().expect("the oracle reports its planning time");
+        assert!(planning.per_attempt.len() >= report.apples_total, "{path}: one attempt per apple and pass");
+        // Every edge the oracle added names it as its evidence.
+        let oracle_edges = run.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Edge { provenance, .. } if provenance.contains("(oracle)"))).count();
+        assert!(oracle_edges >= 2 * report.apples_total, "{path}: {oracle_edges} edges");
+    }
+}
+
+#[test]
 fn every_apple_of_procedural_orchards_is_accounted_for() {
     let orchard = common::scene("scenes/orchard.ron");
-    for (tree_seed, options) in [(0, grasp_only()), (4, grasp_only()), (9, grasp_only()), (4, RunOptions::default())] {
+    let oracle = RunOptions { strategy: Some(Strategy::Oracle), ..Default::default() };
+    for (tree_seed, options) in [(0, grasp_only()), (4, grasp_only()), (9, grasp_only()), (4, RunOptions::default()), (4, oracle)] {
         let scene = Arc::new(orchard.with_tree_seed(tree_seed).unwrap());
         let report = run_episode(scene, options, |_| {});
         let at = format!("tree seed {tree_seed}, {}", report.strategy);
         assert_eq!(report.apples.len(), report.apples_total, "{at}");
+        assert_eq!((report.accounting_breaches, &report.accounting_first_breaches), (0, &vec![]), "{at}");
         let picked = report.apples.iter().filter(|a| a.picked).count();
         assert_eq!(Some(picked), report.apples_picked, "{at}");
         assert!(picked <= report.apples_red_in_c, "{at}: picked {picked} of {} red in C", report.apples_red_in_c);

@@ -15,6 +15,7 @@ use pomona::robot::GripperCommand;
 use pomona::scene::ArmRole;
 use pomona::scene::layout::PartKind;
 use pomona::sensing::{Surface, preview, surfaces};
+use pomona::audit::AppleAccounting;
 use pomona::world::{Apple, Harvest, part_poses};
 
 
@@ -180,4 +181,15 @@ fn a_scripted_pick_carries_apple_a_into_the_bin() {
     let world = app.world_mut();
     let p = world.query::<(&Apple, &Transform)>().iter(world).find(|(a, _)| a.index == 0).unwrap().1.translation.as_dvec3() - bin.position;
     assert!(p.x.abs() < bin.half_extents.x && p.y.abs() < bin.half_extents.y && p.z > 0.0 && p.z < bin.half_extents.z, "apple A at {p} from the bin's floor centre");
+    // Held, falling, in the bin: every tick of it kept the apple accounting.
+    let accounting = |app: &App| (app.world().resource::<AppleAccounting>().breaches, app.world().resource::<AppleAccounting>().first.clone());
+    assert_eq!(accounting(&app), (0, vec![]));
+    // An apple marked fallen that no one let go (nor listed) is caught in the next tick.
+    let world = app.world_mut();
+    let b = world.query::<(Entity, &Apple)>().iter(world).find(|(_, a)| a.index == 1).unwrap().0;
+    world.entity_mut(b).insert(pomona::world::Fallen { tick: 0 });
+    step_ticks(&mut app, 1);
+    let (breaches, first) = accounting(&app);
+    assert!(breaches >= 2, "{first:?}");
+    assert!(first.iter().any(|(_, b)| b.contains("apple 1") && b.contains("stem")) && first.iter().any(|(_, b)| b.contains("listed as fallen 0 times")), "{first:?}");
 }

@@ -36,8 +36,6 @@ pub enum BenchError {
     Scene(#[from] SceneError),
     #[error("--scenes {0}: no scene file matches")]
     NoScenes(String),
-    #[error("--strategies: {0} is not built yet")]
-    NotBuilt(&'static str),
     #[error("{path}: {message}")]
     File { path: PathBuf, message: String },
     #[error("{0}")]
@@ -70,9 +68,6 @@ pub fn scene_paths(pattern: &str) -> Result<Vec<PathBuf>, BenchError> {
 /// them, which is the list returned. Seed N is run as `--seed N --tree-seed N`: it varies the
 /// sensor noise, and the tree and its apples where the scene is procedural.
 pub fn episodes(patterns: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], max_sim_time_s: Option<f64>, shard: Shard) -> Result<(Manifest, Vec<Episode>), BenchError> {
-    if let Some(s) = strategies.iter().find(|s| **s == Strategy::Oracle) {
-        return Err(BenchError::NotBuilt(s.name()));
-    }
     let mut all = Vec::new();
     let mut scenes = Vec::new();
     for pattern in patterns {

@@ -27,6 +27,8 @@ enum Chart {
     PlanningTime,
     /// Simulated seconds per picked apple, beside published robots' figures.
     CycleTime,
+    /// G's path per picked apple over the oracle's on the same tree.
+    PathCost,
 }
 
 impl Chart {
@@ -35,14 +37,16 @@ impl Chart {
             Chart::HarvestRate => "harvest_rate",
             Chart::PlanningTime => "planning_time",
             Chart::CycleTime => "cycle_time",
+            Chart::PathCost => "path_cost",
         }
     }
 
     fn title(self) -> &'static str {
         match self {
             Chart::HarvestRate => "Harvest rate (picked / in reach), 95 % Wilson interval",
-            Chart::PlanningTime => "HPIRC planning time per attempt (CPU), cumulative share",
+            Chart::PlanningTime => "Planning time per attempt (CPU), cumulative share",
             Chart::CycleTime => "Cycle time per picked apple (median, bar to p95)",
+            Chart::PathCost => "G's path per picked apple against the oracle's, same tree (median, bar to p95)",
         }
     }
 }
@@ -55,11 +59,12 @@ pub fn plots(summaries: &[Summary], rows: &[Row]) -> Result<Vec<Plot>, String> {
         plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).unwrap_or_else(|_| panic!("the bundled font parses"));
     });
     let mut out = Vec::new();
-    for chart in [Chart::HarvestRate, Chart::PlanningTime, Chart::CycleTime] {
+    for chart in [Chart::HarvestRate, Chart::PlanningTime, Chart::CycleTime, Chart::PathCost] {
         let empty = match chart {
             Chart::HarvestRate => summaries.iter().all(|s| s.harvest_rate.rate.is_none()),
             Chart::PlanningTime => summaries.iter().all(|s| s.planning_time_ms.n == 0),
             Chart::CycleTime => summaries.iter().all(|s| s.cycle_time_s.median.is_none()),
+            Chart::PathCost => summaries.iter().all(|s| s.path_vs_oracle.as_ref().is_none_or(|p| p.median.is_none())),
         };
         if empty {
             continue;
@@ -126,6 +131,18 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
             let top = bars.iter().map(|b| b.3[1]).chain(PUBLISHED_CYCLE_TIMES.iter().map(|p| p.seconds)).fold(1.0, f64::max) * 1.4;
             let marks: Vec<(String, f64)> = PUBLISHED_CYCLE_TIMES.iter().map(|p| (format!("{}: {} s (field)", p.robot, p.seconds), p.seconds)).collect();
             bar_chart(area, chart.title(), "simulated s per apple", top, &bars, &marks).map_err(e)
+        }
+        Chart::PathCost => {
+            let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
+                .iter()
+                .filter(|s| s.strategy != "oracle")
+                .filter_map(|s| {
+                    let p = s.path_vs_oracle.as_ref()?;
+                    Some((group_name(s), s.strategy.as_str(), p.median?, [p.median?, p.p95?]))
+                })
+                .collect();
+            let top = bars.iter().map(|b| b.3[1]).fold(1.0, f64::max) * 1.3;
+            bar_chart(area, chart.title(), "path per apple / oracle's", top, &bars, &[("the oracle".to_owned(), 1.0)]).map_err(e)
         }
         Chart::PlanningTime => {
             let mut curves = Vec::new();
@@ -237,6 +254,7 @@ mod tests {
             search_wood_contacts_per_episode: 0.0,
             pick_attempts_with_wood: Rate::new(0, 0),
             path_length_m: Spread::of(vec![]),
+            path_vs_oracle: (strategy != "oracle").then_some(Spread { n: 4, median: Some(1.5), p95: Some(2.5) }),
             cycle_time_s: Spread { n: 4, median: Some(40.0), p95: Some(55.0) },
             wall_time_s_per_episode: 1.0,
         }
@@ -244,11 +262,12 @@ mod tests {
 
     #[test]
     fn plots_come_in_both_formats_with_their_text() {
-        let summaries = [summary("grasp-only", 8, 0), summary("hpirc", 14, 0)];
+        let summaries = [summary("grasp-only", 8, 0), summary("hpirc", 14, 0), summary("oracle", 16, 0)];
         let plots = plots(&summaries, &[]).unwrap();
         let names: Vec<&str> = plots.iter().map(|p| p.name).collect();
-        // No HPIRC times in the rows: that chart is left out.
-        assert_eq!(names, ["harvest_rate", "cycle_time"]);
+        // No planning times in the rows: that chart is left out.
+        assert_eq!(names, ["harvest_rate", "cycle_time", "path_cost"]);
+        assert!(plots[2].svg.contains("the oracle") && !plots[2].svg.contains("lab / oracle"), "the oracle is the reference line, not a bar");
         for p in &plots {
             assert!(p.svg.starts_with("<svg") && p.svg.contains("lab / hpirc"), "{}", p.name);
             assert_eq!(&p.png[1..4], b"PNG");

@@ -67,12 +67,13 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
         manifest.version
     );
     let _ = writeln!(md, "Rates are pooled over the episodes, with 95 % Wilson score intervals. Times are simulated seconds, except planning (CPU milliseconds) and wall time.\n");
-    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | G wood contacts per episode | pick attempts touching wood | cycle s median / p95 | wall s per episode |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "Path per apple is G's TCP path per picked apple over the oracle's on the same scene and seed (median / p95, over the episodes where both picked some).\n");
+    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | path per apple vs oracle | G wood contacts per episode | pick attempts touching wood | cycle s median / p95 | wall s per episode |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for s in summaries {
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
             s.scene,
             s.strategy,
             s.episodes,
@@ -80,13 +81,14 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
             rate(&s.coverage),
             s.hpirc_success_rate.as_ref().map_or_else(|| "—".to_owned(), rate),
             spread(&s.planning_time_ms, 1),
+            s.path_vs_oracle.as_ref().map_or_else(|| "not run".to_owned(), |p| spread(p, 2)),
             s.wood_contacts_per_episode,
             rate(&s.pick_attempts_with_wood),
             spread(&s.cycle_time_s, 1),
             s.wall_time_s_per_episode
         );
     }
-    let _ = writeln!(md, "\nPath cost against the oracle is not measured: the `oracle` strategy is not built yet, and is refused rather than run under another name.\n");
+    let _ = writeln!(md);
     for (stem, title) in plots {
         let _ = writeln!(md, "## {title}\n\n![{title}]({stem}.png)\n\n([SVG]({stem}.svg))\n");
     }

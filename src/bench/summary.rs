@@ -9,7 +9,7 @@ use crate::metrics::RunReport;
 
 /// One episode, as a row of `results.csv`. Wall and CPU times (`wall_*`, `planning_time_ms`) are
 /// the only columns that differ between runs of the same inputs.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub scene: String,
     pub seed: u64,
@@ -63,6 +63,7 @@ pub struct Row {
     pub wall_other_s: f64,
     /// HPIRC's CPU time per attempt, milliseconds, `;`-separated.
     pub planning_time_ms: String,
+    pub accounting_breaches: u64,
 }
 
 impl Row {
@@ -115,6 +116,7 @@ impl Row {
             wall_physics_s: r.time_split_s.physics,
             wall_other_s: r.time_split_s.other,
             planning_time_ms: r.planning_time_ms.as_ref().map_or_else(String::new, |p| p.per_attempt.iter().map(|t| format!("{t:.3}")).collect::<Vec<_>>().join(";")),
+            accounting_breaches: r.accounting_breaches,
         }
     }
 }
@@ -197,12 +199,18 @@ pub struct Summary {
     pub pick_attempts_with_wood: Rate,
     /// G's TCP path length per episode, metres.
     pub path_length_m: Spread,
+    /// G's TCP path per picked apple over the oracle's on the same scene and seed, for the
+    /// episodes where both picked some: absent when the oracle was not run.
+    pub path_vs_oracle: Option<Spread>,
     pub cycle_time_s: Spread,
     pub wall_time_s_per_episode: f64,
 }
 
 /// The summary of `rows`, per strategy and scene, in that order.
 pub fn summarize(rows: &[Row]) -> Vec<Summary> {
+    let per_apple = |r: &Row| (r.apples_picked > 0).then(|| r.path_length_m / r.apples_picked as f64);
+    let oracle: BTreeMap<(&str, u64), f64> = rows.iter().filter(|r| r.strategy == "oracle").filter_map(|r| Some(((r.scene.as_str(), r.seed), per_apple(r)?))).collect();
+    let ran_oracle = rows.iter().any(|r| r.strategy == "oracle");
     let mut groups: BTreeMap<(String, String), Vec<&Row>> = BTreeMap::new();
     for r in rows {
         groups.entry((r.strategy.clone(), r.scene.clone())).or_default().push(r);
@@ -231,6 +239,7 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
                 search_wood_contacts_per_episode: mean(&|r| r.search_contacts_wood as f64),
                 pick_attempts_with_wood: Rate::new(sum(&|r| r.pick_attempts_with_wood as u64), sum(&|r| r.pick_attempts as u64)),
                 path_length_m: Spread::of(rows.iter().map(|r| r.path_length_m).collect()),
+                path_vs_oracle: ran_oracle.then(|| Spread::of(rows.iter().filter_map(|r| Some(per_apple(r)? / oracle.get(&(r.scene.as_str(), r.seed))?)).collect())),
                 cycle_time_s: Spread::of(rows.iter().filter_map(|r| r.cycle_time_s).collect()),
                 wall_time_s_per_episode: mean(&|r| r.wall_time_s),
             }
@@ -253,6 +262,27 @@ mod tests {
         assert_eq!(lo, 0.0);
         assert!((hi - 0.1611).abs() < 1e-3, "{hi}");
         assert_eq!(Rate::new(0, 0).rate, None);
+    }
+
+    #[test]
+    fn path_cost_is_per_apple_against_the_oracle_on_the_same_tree() {
+        let row = |strategy: &str, seed: u64, picked: usize, path: f64| Row {
+            scene: "scenes/orchard.ron".into(),
+            seed,
+            strategy: strategy.into(),
+            apples_picked: picked,
+            path_length_m: path,
+            ..Default::default()
+        };
+        // Seed 0: hpirc 12 m for 3 apples against the oracle's 8 m for 4: 4/2 = 2. Seed 1: the
+        // oracle picked nothing, so there is nothing to compare. Seed 2: hpirc picked nothing.
+        let rows = [row("oracle", 0, 4, 8.0), row("hpirc", 0, 3, 12.0), row("oracle", 1, 0, 5.0), row("hpirc", 1, 2, 6.0), row("oracle", 2, 2, 4.0), row("hpirc", 2, 0, 9.0)];
+        let summaries = summarize(&rows);
+        let of = |strategy: &str| summaries.iter().find(|s| s.strategy == strategy).unwrap().path_vs_oracle.clone().unwrap();
+        assert_eq!((of("hpirc").n, of("hpirc").median), (1, Some(2.0)));
+        assert_eq!((of("oracle").n, of("oracle").median), (2, Some(1.0)));
+        let without: Vec<Row> = rows.iter().filter(|r| r.strategy != "oracle").cloned().collect();
+        assert_eq!(summarize(&without)[0].path_vs_oracle, None, "the oracle was not run");
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //! (the paper's Algorithm 1) concurrently (`search`) on the apples not in C: the blue ones, and
 //! red ones G has no certified approach to. When a path joins one to C, back to CONTINUE; when
 //! none is left to try, the harvest is over. With `--strategy grasp-only` S connects nothing,
-//! and EXTEND ends the run with the apples outside C left.
+//! and EXTEND ends the run with the apples outside C left. With `--strategy oracle` the oracle
+//! plans again for the apples it could not join, once per apple picked since its last pass.
 
 use bevy::prelude::*;
 
@@ -21,8 +22,12 @@ fn extend(world: &mut World) {
     if from.is_some_and(|n| graph.plan(n).is_some()) {
         return go(world, HarvestState::Continue);
     }
+    let strategy = world.resource::<SimSettings>().strategy;
+    if strategy == Strategy::Oracle && super::oracle::pass_due(world) && super::oracle::pass(world) > 0 {
+        return go(world, HarvestState::Continue);
+    }
     let outside = super::search::unconnected_apples(world);
-    if world.resource::<SimSettings>().strategy == Strategy::Hpirc && !outside.is_empty() {
+    if strategy == Strategy::Hpirc && !outside.is_empty() {
         // S is at work on them; each ends joined to C or with the outcome `hpirc_failed`.
         return;
     }

@@ -12,6 +12,7 @@ mod extend;
 mod initialize;
 mod look;
 mod moves;
+mod oracle;
 mod plan;
 mod reach_grab;
 mod search;
@@ -31,6 +32,7 @@ use crate::scene::ArmRole;
 use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::mask_own_geometry;
+pub use oracle::OracleRun;
 pub use search::{Attempt, HpircFocus, PoseRefused, ProblemRecord, SearchArm, SearchState, TreeSnapshot, ViewRecord};
 
 /// G's per-state systems, in `Decide`. Each runs only in its own state, and the state changes
@@ -54,6 +56,7 @@ pub fn plugin(app: &mut App) {
             drop::plugin,
             extend::plugin,
             search::plugin,
+            oracle::plugin,
         ))
         .add_systems(FixedUpdate, (account_tick, apply_state_transition).chain().in_set(SimSystems::Record));
 }

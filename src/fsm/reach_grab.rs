@@ -2,8 +2,10 @@
 //! it is not, the node turns green and the machine goes to CONTINUE. If it is, the approach is
 //! certified again in this fresh image (or, where HPIRC joined the apple and G stands at its
 //! pre-grasp point, too near for its own image, S's certificate stands), and G enters the
-//! corridor and travels it to the pre-grasp point. Then open-loop visual servoing: re-detect, halve the distance along the
-//! corridor's axis, repeat; and close the gripper on the apple. A grasp that misses goes back out
+//! corridor and travels it to the pre-grasp point. Then open-loop visual servoing: re-detect,
+//! halve the distance along the corridor's axis, repeat; and close the gripper on the apple.
+//! With `--strategy oracle` the apple's true position stands in for every look, and the
+//! oracle's approach for the certificate. A grasp that misses goes back out
 //! the way it came; the node stays red and may be tried again.
 
 use bevy::prelude::*;
@@ -16,7 +18,8 @@ use super::{HarvestState, Harvester, arm, go, log, on_enter_record};
 use crate::graph::{Corridor, EdgeKind, NodeKind, NodeOutcome};
 use crate::robot::{Gripper, GripperCommand};
 use crate::scene::ArmRole;
-use crate::sim::{Event, GraspActivity, Graph};
+use crate::planning::approach::NoApproach;
+use crate::sim::{Event, GraspActivity, Graph, SimSettings, Strategy};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::ReachGrab);
@@ -73,35 +76,50 @@ fn reach(world: &mut World) {
                 node @ crate::graph::Node { kind: NodeKind::Apple { radius, .. }, .. } => (node.position, *radius),
                 _ => return finish(world, target, NodeOutcome::Gone),
             };
-            let shot = look(world, ArmRole::Grasp);
-            let Some(d) = nearest(&shot.detections, expected, expected_radius).cloned() else {
-                return finish(world, target, NodeOutcome::Gone);
-            };
-            // An approach HPIRC certified in S's image ends where G stands: G's own frame, taken
-            // from its pre-grasp point, sees the apple too near to certify it again.
-            let from_search = match world.resource::<Graph>().edge(parent, target).map(|e| &e.kind) {
-                Some(EdgeKind::Visibility { approach: Some(c) }) if c.certificate.camera == ArmRole::Search.name() => Some(c.clone()),
+            // An approach certified on other evidence stands: S's image, where HPIRC joined the
+            // apple and G stands at its pre-grasp point, too near for its own image; or the
+            // oracle's true colliders.
+            let stored = match world.resource::<Graph>().edge(parent, target).map(|e| &e.kind) {
+                Some(EdgeKind::Visibility { approach: Some(c) }) if c.certificate.camera != ArmRole::Grasp.name() => Some(c.clone()),
                 _ => None,
             };
-            match certify_approach(world, &shot, &d).or_else(|e| from_search.ok_or(e)) {
+            let confirmed = if oracle(world) {
+                let Some((center, radius)) = super::oracle::apple_at(world, expected, expected_radius) else {
+                    return finish(world, target, NodeOutcome::Gone);
+                };
+                let none = || NoApproach::Unreachable { at: center.to_array(), reason: "the oracle left no approach to it".into() };
+                stored.ok_or_else(none).map(|c| (center, radius, c))
+            } else {
+                let shot = look(world, ArmRole::Grasp);
+                let Some(d) = nearest(&shot.detections, expected, expected_radius).cloned() else {
+                    return finish(world, target, NodeOutcome::Gone);
+                };
+                certify_approach(world, &shot, &d).or_else(|e| stored.ok_or(e)).map(|c| (d.center, d.radius, c))
+            };
+            match confirmed {
                 Err(e) => {
                     world.resource_mut::<Graph>().revoke_approach(parent, target, why_not(&e));
                     log(world, Event::NoApproach { node: target.index(), from: parent.index(), reason: e.to_string() });
                     go(world, HarvestState::Continue);
                 }
-                Ok(corridor) => {
-                    world.resource_mut::<Graph>().grasp_sees_apple(parent, d.center, d.radius, Some(corridor.clone()));
+                Ok((center, radius, corridor)) => {
+                    world.resource_mut::<Graph>().grasp_sees_apple(parent, center, radius, Some(corridor.clone()));
                     let mut moves = world.resource_mut::<GraspMoves>();
                     moves.push(Target::Tcp(corridor.pose(corridor.start)), GraspActivity::Reach);
                     moves.push(Target::Tcp(corridor.pose(corridor.end)), GraspActivity::Certified);
-                    *world.resource_mut::<Reach>() = Reach::Servo { corridor: Box::new(corridor), estimate: d.center, radius: d.radius };
+                    *world.resource_mut::<Reach>() = Reach::Servo { corridor: Box::new(corridor), estimate: center, radius };
                 }
             }
         }
         Reach::Servo { corridor, estimate, radius } => {
             // Open-loop visual servoing: re-detect from here, then step closer along the axis.
-            let shot = look(world, ArmRole::Grasp);
-            let (estimate, radius) = nearest(&shot.detections, estimate, radius).map_or((estimate, radius), |d| (d.center, d.radius));
+            let seen = if oracle(world) {
+                super::oracle::apple_at(world, estimate, radius)
+            } else {
+                let shot = look(world, ArmRole::Grasp);
+                nearest(&shot.detections, estimate, radius).map(|d| (d.center, d.radius))
+            };
+            let (estimate, radius) = seen.unwrap_or((estimate, radius));
             let axis = corridor.rotation.z_axis;
             let on_axis = corridor.end + axis * (estimate - corridor.end).dot(axis);
             let off_axis = on_axis.distance(estimate);
@@ -150,6 +168,11 @@ fn reach(world: &mut World) {
             go(world, HarvestState::Continue);
         }
     }
+}
+
+/// Whether the oracle stands in for G's camera (`--strategy oracle`).
+fn oracle(world: &World) -> bool {
+    world.resource::<SimSettings>().strategy == Strategy::Oracle
 }
 
 /// The detection nearest where the apple is expected, if near enough to be it.

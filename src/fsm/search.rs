@@ -24,12 +24,11 @@ use super::look::{depth_view, look, search_saw, with_hand};
 use super::{Harvester, arm, log};
 use crate::graph::{Certificate, Corridor, NodeKind, NodeOutcome, Provenance};
 use crate::motion::MoveStatus;
-use crate::motion::grasp::PREGRASP_STANDOFF_M;
-use crate::motion::scan::look_pose;
-use crate::planning::approach::{forearm_behind_hand, grasp_free, track};
+use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free, track};
 use crate::planning::free_space::{DepthView, pixels_within};
-use crate::planning::hpirc::{CameraModel, Found, Goal, GraspShell, HandBalls, InImage, NoPath, Root, Search, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, Search, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
 use crate::planning::rrt::Params;
+use crate::robot::Arm;
 use crate::scene::ArmRole;
 use crate::sensing::Capture;
 use crate::sensing::detect::Detection;
@@ -186,22 +185,10 @@ const GRAPH_CLEARANCE_M: f64 = 0.2;
 /// H, when the scene gives none: the box around C's nodes and the pre-grasp point, grown by this.
 const VOLUME_MARGIN_M: f64 = 0.15;
 
-/// Approach directions tried for G's grasp, as (rise, turn) in degrees from G's shoulder's line
-/// to the apple, and the rolls of the hand about them in quarter turns.
-const GOAL_DIRECTIONS_DEG: [(f64, f64); 11] = [
-    (0.0, 0.0),
-    (20.0, 0.0),
-    (40.0, 0.0),
-    (0.0, 25.0),
-    (0.0, -25.0),
-    (20.0, 25.0),
-    (20.0, -25.0),
-    (40.0, 25.0),
-    (40.0, -25.0),
-    (-20.0, 0.0),
-    (-40.0, 0.0),
-];
-const GOAL_ROLLS: [u32; 4] = [2, 1, 3, 0];
+/// H: the scene's sampling volume, or the box around the roots and the pre-grasp point.
+pub(super) fn sampling_volume(spec: &crate::scene::SceneSpec, roots: &[Root], pregrasp: DVec3) -> Option<Volume> {
+    spec.hpirc.sampling_volume.as_ref().map(|v| Volume { min: v.min, max: v.max }).or_else(|| Volume::around(roots.iter().map(|r| r.position).chain([pregrasp]), VOLUME_MARGIN_M))
+}
 
 fn set(world: &mut World, next: SearchState) {
     let from = *world.resource::<State<SearchState>>().get();
@@ -315,10 +302,10 @@ fn arrived(world: &mut World, target: NodeIndex) {
     search_saw(world, &shot);
     let m = world.resource::<CurrentScene>().0.spec.hpirc.m as usize;
     let (center, radius) = apple(world, target);
-    let c = c_positions(world);
+    let c = c_roots(world);
     let view = depth_view(&shot);
     let apple_seen = sees_apple(&view, center, radius);
-    let nodes_seen = c.iter().filter(|(_, p, _)| sees(&view, *p)).count();
+    let nodes_seen = c.iter().filter(|r| sees(&view, r.position)).count();
     let accepted = apple_seen && nodes_seen >= m;
     log(world, Event::HpircLook { node: target.index(), apple_seen, nodes_seen, accepted });
     let mut s = world.resource_mut::<SearchArm>();
@@ -338,18 +325,22 @@ fn apple(world: &World, n: NodeIndex) -> (DVec3, f64) {
     }
 }
 
-/// C's position nodes with joints: node, TCP position, joints.
-fn c_positions(world: &World) -> Vec<(NodeIndex, DVec3, Vec<f64>)> {
+/// τa's roots: C's position nodes with joints, each with G's TCP position and rotation there.
+pub(super) fn c_roots(world: &mut World) -> Vec<Root> {
     let Some(from) = world.resource::<Harvester>().grasp_node else { return Vec::new() };
-    let graph = world.resource::<Graph>();
-    graph
-        .connected_subgraph(from)
-        .into_iter()
-        .filter_map(|n| match &graph.node(n).kind {
-            NodeKind::Position { joints: Some(q) } => Some((n, graph.node(n).position, q.clone())),
-            _ => None,
-        })
-        .collect()
+    let c: Vec<(NodeIndex, DVec3, Vec<f64>)> = {
+        let graph = world.resource::<Graph>();
+        graph
+            .connected_subgraph(from)
+            .into_iter()
+            .filter_map(|n| match &graph.node(n).kind {
+                NodeKind::Position { joints: Some(q) } => Some((n, graph.node(n).position, q.clone())),
+                _ => None,
+            })
+            .collect()
+    };
+    let g = arm(world, ArmRole::Grasp);
+    c.iter().map(|(n, p, q)| Root { node: n.index(), position: *p, rotation: (g.world_from_base * g.tcp.chain.forward(q)).matrix3 }).collect()
 }
 
 /// POSITION_SEARCH_ARM's candidates: perturbed poses of S's camera, ranked by the graph nodes
@@ -454,13 +445,13 @@ type Balls = Vec<(DVec3, f64)>;
 /// What HPIRC plans with that never changes in a run, taken from the arms' URDFs once: G's
 /// workspace shell, G's hand balls and S's (TCP frame, with the scene's margin).
 #[derive(Clone, Debug)]
-struct ArmFacts {
-    grasp_shell: GraspShell,
-    grasp_hand: HandBalls,
+pub(super) struct ArmFacts {
+    pub(super) grasp_shell: GraspShell,
+    pub(super) grasp_hand: HandBalls,
     search_hand: Balls,
 }
 
-fn arm_facts(world: &mut World) -> ArmFacts {
+pub(super) fn arm_facts(world: &mut World) -> ArmFacts {
     if let Some(facts) = world.resource::<SearchArm>().facts.clone() {
         return facts;
     }
@@ -583,11 +574,7 @@ fn grow_here(world: &mut World) {
     let scene = world.resource::<CurrentScene>().0.clone();
     let (center, radius) = apple(world, target);
     let ArmFacts { grasp_shell: shell, grasp_hand: hand_balls, .. } = arm_facts(world);
-    let c = c_positions(world);
-    let roots: Vec<Root> = {
-        let g = arm(world, ArmRole::Grasp);
-        c.iter().map(|(n, p, q)| Root { node: n.index(), position: *p, rotation: (g.world_from_base * g.tcp.chain.forward(q)).matrix3 }).collect()
-    };
+    let roots = c_roots(world);
     let known_goal = world.resource::<SearchArm>().search.goal;
     let seen = nearest_detection(&shot, center, radius);
     let chosen = match (known_goal, seen) {
@@ -597,10 +584,7 @@ fn grow_here(world: &mut World) {
     };
     let goal = chosen.as_ref().ok().copied();
     let step = scene.spec.planning.check_step_m;
-    let volume = scene.spec.hpirc.sampling_volume.as_ref().map(|v| Volume { min: v.min, max: v.max }).or_else(|| {
-        let pregrasp = goal.map_or(center, |g| g.pregrasp);
-        Volume::around(c.iter().map(|x| x.1).chain([pregrasp]), VOLUME_MARGIN_M)
-    });
+    let volume = sampling_volume(&scene.spec, &roots, goal.map_or(center, |g| g.pregrasp));
     let params = Params { epsilon: scene.spec.hpirc.epsilon_m, max_iterations: scene.spec.hpirc.k as usize };
     let view_index = world.resource::<SearchArm>().search.views;
     let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
@@ -625,7 +609,8 @@ fn grow_here(world: &mut World) {
         s.certificates.push(certificate);
         s.candidates.clear();
     }
-    let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
+    let rotation = world.resource::<SearchArm>().search.goal.map(|g| g.rotation);
+    let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center, rotation.expect("a path ends at the goal"), |_, _| Ok(())).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
     world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
     let outcome = match (&result, &chosen) {
         (Ok(_), _) => "found".to_owned(),
@@ -672,10 +657,9 @@ fn nearest_detection(shot: &Capture, center: DVec3, radius: f64) -> Option<&Dete
         .min_by(|a, b| a.center.distance(center).total_cmp(&b.center.distance(center)))
 }
 
-/// τb's root in this view (from `seen`, S's detection of the apple in it): the first approach, from G's shoulder towards the apple or turned a
-/// little, whose grasp S's image shows free (the apple's own surface aside), whose pre-grasp
-/// point is free for the whole hand, and that G reaches with the arm behind the hand.
-/// Returns the goal, or how many of the approaches tried failed on which check.
+/// τb's root in this view (from `seen`, S's detection of the apple in it): the first approach
+/// whose grasp S's image shows free (the apple's own surface aside), whose pre-grasp point it
+/// shows free for the whole hand, and that G reaches with the arm behind the hand.
 fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: GraspShell, hand_balls: &HandBalls) -> Result<Goal, String> {
     let (center, radius) = (seen.center, seen.radius);
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
@@ -685,36 +669,30 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
         ignore[i as usize] = true;
     }
     let target_view = DepthView { ignore: Some(&ignore), ..plain };
-    let u0 = (center - shell.center).normalize_or_zero();
-    let side = u0.cross(DVec3::Z).normalize_or(DVec3::X);
-    let everywhere = Volume { min: DVec3::splat(f64::NEG_INFINITY), max: DVec3::splat(f64::INFINITY) };
+    let pregrasp_free = |rotation, pregrasp| InImage { view: plain, shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation, step }.free(pregrasp);
+    let grasp_seen_free = |hand: &Hand, rotation, pregrasp| grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_ok();
+    goal_for(world, (center, radius), shell, "seen free", pregrasp_free, grasp_seen_free)
+}
+
+/// The first goal for the apple (centre, radius) whose pre-grasp point and grasp pass the
+/// checks given (G's hand, the rotation, the pre-grasp point), on `evidence`, and that G reaches
+/// with the forearm behind the hand ([`hpirc::choose_goal`](crate::planning::hpirc::choose_goal)).
+pub(super) fn goal_for(
+    world: &mut World,
+    (center, radius): (DVec3, f64),
+    shell: GraspShell,
+    evidence: &'static str,
+    pregrasp_free: impl Fn(DMat3, DVec3) -> bool,
+    grasp_free: impl Fn(&Hand, DMat3, DVec3) -> bool,
+) -> Result<Goal, String> {
     with_hand(world, ArmRole::Grasp, |hand, g| {
         let base_from_world = g.world_from_base.inverse();
         let reaches = |rotation: DMat3, p: DVec3| {
             let pose = DAffine3::from_mat3_translation(rotation, p);
             g.tcp.solve_nearest(&(base_from_world * pose), &g.q).is_ok_and(|q| forearm_behind_hand(hand, &q, &pose).is_ok())
         };
-        let mut failed = std::collections::BTreeMap::new();
-        for &(rise, turn) in &GOAL_DIRECTIONS_DEG {
-            let direction = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * u0);
-            let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
-            for &roll in &GOAL_ROLLS {
-                let rotation = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
-                let space = InImage { view: plain, shell, volume: everywhere, hand: hand_balls, rotation, step };
-                let why = if !space.free(pregrasp) {
-                    "pre-grasp point not seen free"
-                } else if grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_err() {
-                    "grasp not seen free"
-                } else if !(reaches(rotation, pregrasp) && reaches(rotation, center)) {
-                    "G cannot reach it with the forearm behind the hand"
-                } else {
-                    return Ok(Goal { rotation, pregrasp });
-                };
-                *failed.entry(why).or_insert(0) += 1;
-            }
-        }
-        let counts: Vec<String> = failed.iter().map(|(why, n)| format!("{why} ×{n}")).collect();
-        Err(counts.join(", "))
+        let checks = GoalChecks { evidence, pregrasp_free, grasp_free: |rotation, pregrasp| grasp_free(hand, rotation, pregrasp), reaches };
+        crate::planning::hpirc::choose_goal(center, radius, &shell, checks)
     })
 }
 
@@ -727,10 +705,10 @@ const FOLLOW_SAMPLES_PER_M: f64 = 50.0;
 
 /// Before G commits: G's joints along the whole way from the root's joints, turning in place,
 /// then along each straight edge, and on into the apple; each IK solution nearest the last, and
-/// the arm behind the hand at every way-point and all along. Returns the joints at each
-/// way-point (the first: the root, turned).
-fn path_joints(world: &mut World, found: &Found, center: DVec3) -> Result<Vec<Vec<f64>>, String> {
-    let rotation = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal").rotation;
+/// the arm behind the hand at every way-point and all along, and `arm_free` passing at every
+/// joint state sampled (HPIRC's images vouch for the hand only; the oracle checks the whole arm).
+/// Returns the joints at each way-point (the first: the root, turned).
+pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotation: DMat3, arm_free: impl Fn(&Arm, &[f64]) -> Result<(), String>) -> Result<Vec<Vec<f64>>, String> {
     let root = NodeIndex::new(found.root);
     let NodeKind::Position { joints: Some(q_root) } = world.resource::<Graph>().node(root).kind.clone() else { return Err("the root has no joints".into()) };
     with_hand(world, ArmRole::Grasp, |hand, g| {
@@ -738,14 +716,18 @@ fn path_joints(world: &mut World, found: &Found, center: DVec3) -> Result<Vec<Ve
         let start = g.world_from_base * g.tcp.chain.forward(&q_root);
         let (a, b) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&rotation));
         let turn: Vec<DAffine3> = (1..=24).map(|i| DAffine3::from_rotation_translation(a.slerp(b, i as f64 / 24.0), start.translation)).collect();
-        let mut q = track(hand, &q_root, &turn, |_, _| Ok(())).map_err(|e| e.to_string())?.pop().expect("samples");
+        let followed = |samples: Vec<Vec<f64>>| -> Result<Vec<f64>, String> {
+            samples.iter().try_for_each(|q| arm_free(g, q))?;
+            Ok(samples.last().expect("samples").clone())
+        };
+        let mut q = followed(track(hand, &q_root, &turn, |_, _| Ok(())).map_err(|e| e.to_string())?)?;
         forearm_behind_hand(hand, &q, &at(start.translation)).map_err(|e| e.to_string())?;
         let mut joints = vec![q.clone()];
         let points: Vec<DVec3> = found.waypoints.iter().map(|w| w.0).chain([center]).collect();
         for (k, pair) in points.windows(2).enumerate() {
             let n = ((pair[0].distance(pair[1]) * FOLLOW_SAMPLES_PER_M).ceil() as usize).max(1);
             let poses: Vec<DAffine3> = (1..=n).map(|i| at(pair[0].lerp(pair[1], i as f64 / n as f64))).collect();
-            q = track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?.pop().expect("samples");
+            q = followed(track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?)?;
             // The last pair runs into the apple: its end is no way-point.
             if k + 1 < found.waypoints.len() {
                 joints.push(q.clone());
@@ -755,37 +737,50 @@ fn path_joints(world: &mut World, found: &Found, center: DVec3) -> Result<Vec<Ve
     })
 }
 
-/// COMMIT: the found path joins the apple to C. The root, turned to the path's orientation, and
-/// each way-point become position nodes; each edge is a certified corridor whose certificate is
-/// the image of S that showed it free; the last way-point (the pre-grasp point) sees the apple,
-/// with the approach certified there; the apple turns red.
+/// COMMIT: the found path joins the apple to C, each edge certified by the image of S that
+/// showed it free.
 fn commit(world: &mut World) {
     let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
     let Some((found, joints)) = world.resource_mut::<SearchArm>().found.take() else { return set(world, SearchState::Position) };
     let rotation = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal").rotation;
     let certificates = world.resource::<SearchArm>().certificates.clone();
+    join_path(world, target, &found, &joints, rotation, |view| certificates[view].clone(), "hpirc");
+    world.resource_mut::<SearchArm>().found_any = true;
+    finish_target(world, None);
+}
+
+/// A found path joins the apple `target` to C: the root, turned to the path's orientation, and
+/// each way-point become position nodes; each edge is a certified corridor whose certificate
+/// `certificate` gives by the view that certified it; the last way-point (the pre-grasp point)
+/// sees the apple, with the approach certified there; the apple turns red. `by` names the
+/// planner in the event log.
+pub(super) fn join_path(world: &mut World, target: NodeIndex, found: &Found, joints: &[Vec<f64>], rotation: DMat3, certificate: impl Fn(usize) -> Certificate, by: &str) {
     let root = NodeIndex::new(found.root);
     let root_joints = match &world.resource::<Graph>().node(root).kind {
         NodeKind::Position { joints: Some(q) } => q.clone(),
         _ => unreachable!("roots are C's nodes with joints"),
     };
+    let root_rotation = {
+        let g = arm(world, ArmRole::Grasp);
+        (g.world_from_base * g.tcp.chain.forward(&root_joints)).matrix3
+    };
     let mut from = (root, root_joints);
     let mut last_start = found.waypoints[0].0;
-    for (k, ((p, view), q)) in found.waypoints.iter().zip(&joints).enumerate() {
-        let corridor = Corridor { rotation, start: if k == 0 { *p } else { last_start }, end: *p, start_joints: from.1.clone(), end_joints: q.clone(), certificate: certificates[*view].clone() };
+    for (k, ((p, view), q)) in found.waypoints.iter().zip(joints).enumerate() {
+        // The first edge turns the hand at the root; the others keep the path's rotation.
+        let (start, turn_from) = if k == 0 { (*p, Some(root_rotation)) } else { (last_start, None) };
+        let corridor = Corridor { rotation, turn_from, start, end: *p, start_joints: from.1.clone(), end_joints: q.clone(), certificate: certificate(*view) };
         let node = world.resource_mut::<Graph>().add_position(*p, Some(q.clone()));
         log(world, Event::Node { node: node.index(), kind: "position", position: p.to_array() });
         world.resource_mut::<Graph>().connect_positions(from.0, node, Provenance::Certified { corridor });
-        log(world, Event::Edge { a: from.0.index(), b: node.index(), kind: "connectivity", provenance: "certified (hpirc)".into() });
+        log(world, Event::Edge { a: from.0.index(), b: node.index(), kind: "connectivity", provenance: format!("certified ({by})") });
         from = (node, q.clone());
         last_start = *p;
     }
     let (pregrasp, pregrasp_view) = *found.waypoints.last().expect("a path has way-points");
-    let approach = Corridor { rotation, start: pregrasp, end: pregrasp, start_joints: from.1.clone(), end_joints: from.1.clone(), certificate: certificates[pregrasp_view].clone() };
+    let approach = Corridor { rotation, turn_from: None, start: pregrasp, end: pregrasp, start_joints: from.1.clone(), end_joints: from.1.clone(), certificate: certificate(pregrasp_view) };
     world.resource_mut::<Graph>().join_apple(from.0, target, approach);
-    world.resource_mut::<SearchArm>().found_any = true;
-    log(world, Event::Edge { a: from.0.index(), b: target.index(), kind: "visibility", provenance: "approach certified (hpirc)".into() });
-    finish_target(world, None);
+    log(world, Event::Edge { a: from.0.index(), b: target.index(), kind: "visibility", provenance: format!("approach certified ({by})") });
 }
 
 /// The search for the target is over: joined (`failure` None, the apple red) or given up, with
@@ -822,7 +817,7 @@ fn snapshot(search: &Search, found: Option<&Found>) -> TreeSnapshot {
 }
 
 /// This thread's CPU time, seconds: planning time is computation, not wall time.
-fn thread_cpu_seconds() -> f64 {
+pub(super) fn thread_cpu_seconds() -> f64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: clock_gettime writes one timespec through a valid pointer.
     let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };

@@ -88,11 +88,14 @@ pub struct Certificate {
     pub world_from_camera: DAffine3,
 }
 
-/// A straight TCP segment with one fixed orientation, whose corridor passed the free-space
-/// check in one image, with the joints at its ends.
+/// A straight TCP segment with one fixed orientation, or a turn of the hand in place, whose
+/// corridor passed the free-space check in one image, with the joints at its ends.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Corridor {
+    /// The hand's rotation: all along, or at the end of a turn.
     pub rotation: DMat3,
+    /// For a turn in place (`start` = `end`): the rotation it turns from.
+    pub turn_from: Option<DMat3>,
     pub start: DVec3,
     pub end: DVec3,
     pub start_joints: Vec<f64>,
@@ -106,7 +109,11 @@ impl Corridor {
     }
 
     fn reversed(&self) -> Self {
-        Self { start: self.end, end: self.start, start_joints: self.end_joints.clone(), end_joints: self.start_joints.clone(), ..self.clone() }
+        let (rotation, turn_from) = match self.turn_from {
+            Some(from) => (from, Some(self.rotation)),
+            None => (self.rotation, None),
+        };
+        Self { rotation, turn_from, start: self.end, end: self.start, start_joints: self.end_joints.clone(), end_joints: self.start_joints.clone(), ..self.clone() }
     }
 }
 
@@ -310,6 +317,11 @@ impl HarvestGraph {
         n
     }
 
+    /// An apple known without being seen (the `oracle` strategy's): a new red node.
+    pub fn add_known_apple(&mut self, center: DVec3, radius: f64) -> NodeIndex {
+        self.new_apple(center, radius, AppleNode::Red)
+    }
+
     /// HPIRC joined an apple to C: a visibility edge from the way-point `from` (the pre-grasp
     /// point), with the approach an image of S certified; the apple turns red.
     pub fn join_apple(&mut self, from: NodeIndex, apple: NodeIndex, approach: Corridor) {
@@ -445,7 +457,7 @@ mod tests {
     /// A stand-in certified corridor (its geometry does not matter to the graph).
     fn corridor() -> Option<Corridor> {
         let certificate = Certificate { camera: "grasp".into(), frame: 1, tick: 0, world_from_camera: DAffine3::IDENTITY };
-        Some(Corridor { rotation: DMat3::IDENTITY, start: DVec3::ZERO, end: DVec3::X, start_joints: vec![0.0], end_joints: vec![1.0], certificate })
+        Some(Corridor { rotation: DMat3::IDENTITY, turn_from: None, start: DVec3::ZERO, end: DVec3::X, start_joints: vec![0.0], end_joints: vec![1.0], certificate })
     }
 
     /// A position node joined to `from` by a scan edge.
@@ -455,6 +467,22 @@ mod tests {
             g.connect_positions(from, n, Provenance::Scan);
         }
         n
+    }
+
+    #[test]
+    fn a_turn_in_place_travelled_back_turns_the_hand_back() {
+        let mut g = HarvestGraph::default();
+        let a = g.add_position(DVec3::ZERO, Some(vec![0.0; 6]));
+        let b = g.add_position(DVec3::ZERO, Some(vec![1.0; 6]));
+        let (from, to) = (DMat3::IDENTITY, DMat3::from_rotation_z(1.0));
+        let turn = Corridor { rotation: to, turn_from: Some(from), start: DVec3::ZERO, end: DVec3::ZERO, ..corridor().unwrap() };
+        g.connect_positions(a, b, Provenance::Certified { corridor: turn });
+        let rotation = |x: NodeIndex, y: NodeIndex| match &g.edge(x, y).unwrap().kind {
+            EdgeKind::Connectivity(Provenance::Certified { corridor }) => (corridor.rotation, corridor.turn_from),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(rotation(a, b), (to, Some(from)));
+        assert_eq!(rotation(b, a), (from, Some(to)), "back at a, the hand is as it was at a");
     }
 
     #[test]

@@ -84,6 +84,11 @@ pub struct RunReport {
     pub apples: Vec<AppleOutcome>,
     /// Apple nodes that match no real apple (false detections), with what became of them.
     pub unmatched_nodes: Vec<NodeReport>,
+    /// Breaches of the apple accounting checked in every tick (every apple one body in exactly
+    /// one place, the bin's and the ground's apples the harvest's lists): 0 expected. The first
+    /// few, with their ticks, in `accounting_first_breaches`.
+    pub accounting_breaches: u64,
+    pub accounting_first_breaches: Vec<(u64, String)>,
 }
 
 /// An episode's wall time, split: ray casting (rendering the cameras' depth and colour),
@@ -211,6 +216,9 @@ impl fmt::Display for RunReport {
         writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
         let s_wood = self.search_contacts.by_touched.get("wood").copied().unwrap_or(0);
         writeln!(f, "contacts  {} of S ({s_wood} with wood)", self.search_contacts.total)?;
+        if let (Some((tick, first)), n) = (self.accounting_first_breaches.first(), self.accounting_breaches) {
+            writeln!(f, "ACCOUNTING {n} breaches of the apple accounting; the first, at tick {tick}: {first}")?;
+        }
         writeln!(f, "time      {:.2} s simulated in {} ticks, {:.2} s wall", self.sim_time_s, self.ticks, self.wall_time_s)?;
         write!(f, "outcome   {}", self.outcome.name())
     }

@@ -105,7 +105,7 @@ pub fn plan_approach(view: &DepthView, step: f64, center: DVec3, radius: f64, ha
             let frame = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
             match corridor(view, step, camera, center, radius, direction, frame, hand) {
                 Ok((start, pregrasp)) => match joints_along(hand, from_tcp, from_joints, frame, start, pregrasp, center) {
-                    Ok((start_joints, end_joints)) => return Ok(Corridor { rotation: frame, start, end: pregrasp, start_joints, end_joints, certificate }),
+                    Ok((start_joints, end_joints)) => return Ok(Corridor { rotation: frame, turn_from: None, start, end: pregrasp, start_joints, end_joints, certificate }),
                     Err(e) => {
                         first_failure.get_or_insert(e);
                     }

@@ -15,6 +15,8 @@ use rand::SeedableRng;
 
 use super::free_space::{DepthView, check_visible, segment_points};
 use super::rrt::{Params, Space, Tree, grow};
+use crate::motion::grasp::PREGRASP_STANDOFF_M;
+use crate::motion::scan::look_pose;
 use crate::robot::kinematics::Chain;
 use crate::sensing::camera::Intrinsics;
 
@@ -74,6 +76,9 @@ impl Volume {
     pub fn contains(&self, p: DVec3) -> bool {
         p.cmpge(self.min).all() && p.cmple(self.max).all()
     }
+
+    /// No bound at all: for checks that are not about H.
+    pub const EVERYWHERE: Volume = Volume { min: DVec3::NEG_INFINITY, max: DVec3::INFINITY };
 
     fn sample(&self, rng: &mut impl Rng) -> DVec3 {
         DVec3::new(rng.random_range(self.min.x..=self.max.x), rng.random_range(self.min.y..=self.max.y), rng.random_range(self.min.z..=self.max.z))
@@ -178,10 +183,22 @@ impl HandBalls {
     }
 }
 
-/// S's image as RRT-Connect's space: TCP positions of G with its hand at `rotation`, free where
-/// every ball of the hand passes CHECK_VISIBLE and the position lies in G's shell and in H.
-pub struct InImage<'a> {
-    pub view: DepthView<'a>,
+/// The evidence a planner's free space rests on: which balls of space are free.
+pub trait BallFree {
+    fn ball_free(&self, center: DVec3, radius: f64) -> bool;
+}
+
+/// HPIRC's evidence: CHECK_VISIBLE in S's depth image.
+impl BallFree for DepthView<'_> {
+    fn ball_free(&self, center: DVec3, radius: f64) -> bool {
+        check_visible(center, self, radius).is_ok()
+    }
+}
+
+/// RRT-Connect's space for G's hand: TCP positions of G with its hand at `rotation`, free where
+/// every ball of the hand is free in `view` and the position lies in G's shell and in H.
+pub struct TcpSpace<'a, F> {
+    pub view: F,
     pub shell: GraspShell,
     pub volume: Volume,
     pub hand: &'a HandBalls,
@@ -194,10 +211,19 @@ pub struct InImage<'a> {
 /// (which the tree then rejects).
 const RANDOM_CONFIG_TRIES: usize = 50;
 
-impl InImage<'_> {
-    /// CHECK_VISIBLE of a TCP position, for the whole hand, with membership of 𝒢 and H.
+/// S's image as RRT-Connect's space: the paper's HPIRC.
+pub type InImage<'a> = TcpSpace<'a, DepthView<'a>>;
+
+impl<F: BallFree> TcpSpace<'_, F> {
+    /// CHECK_VISIBLE of a TCP position (in S's image; or the evidence `F` stands for), for the
+    /// whole hand, with membership of 𝒢 and H.
     pub fn free(&self, p: DVec3) -> bool {
-        self.shell.contains(p) && self.volume.contains(p) && self.hand.at(&self.rotation, p).all(|(c, r)| check_visible(c, &self.view, r).is_ok())
+        self.shell.contains(p) && self.volume.contains(p) && self.hand_free(p)
+    }
+
+    /// The hand's balls at `p` free, wherever `p` is.
+    pub fn hand_free(&self, p: DVec3) -> bool {
+        self.hand.at(&self.rotation, p).all(|(c, r)| self.view.ball_free(c, r))
     }
 
     /// Whether G's hand can turn in place at `p` from `from` to this space's rotation: the balls
@@ -208,12 +234,12 @@ impl InImage<'_> {
         self.shell.contains(p)
             && (0..=n).all(|i| {
                 let r = DMat3::from_quat(a.slerp(b, i as f64 / n as f64));
-                self.hand.at(&r, p).all(|(c, radius)| check_visible(c, &self.view, radius).is_ok())
+                self.hand.at(&r, p).all(|(c, radius)| self.view.ball_free(c, radius))
             })
     }
 }
 
-impl Space<3> for InImage<'_> {
+impl<F: BallFree> Space<3> for TcpSpace<'_, F> {
     type State = DVec3;
 
     fn point(&self, s: &DVec3) -> [f64; 3] {
@@ -255,6 +281,67 @@ impl Space<3> for InImage<'_> {
 pub struct Goal {
     pub rotation: DMat3,
     pub pregrasp: DVec3,
+}
+
+/// Approach directions tried for G's grasp, as (rise, turn) in degrees from G's shoulder's line
+/// to the apple, and the rolls of the hand about them in quarter turns.
+const GOAL_DIRECTIONS_DEG: [(f64, f64); 11] = [
+    (0.0, 0.0),
+    (20.0, 0.0),
+    (40.0, 0.0),
+    (0.0, 25.0),
+    (0.0, -25.0),
+    (20.0, 25.0),
+    (20.0, -25.0),
+    (40.0, 25.0),
+    (40.0, -25.0),
+    (-20.0, 0.0),
+    (-40.0, 0.0),
+];
+const GOAL_ROLLS: [u32; 4] = [2, 1, 3, 0];
+
+/// What a goal must pass, each at the hand's rotation for the approach: the pre-grasp point
+/// free for the whole hand, the grasp from it into the apple free, and G reaching both.
+pub struct GoalChecks<P, Q, R> {
+    /// What "free" rests on, for the failure counts: `seen free`, say.
+    pub evidence: &'static str,
+    pub pregrasp_free: P,
+    /// Given the rotation and the pre-grasp point.
+    pub grasp_free: Q,
+    pub reaches: R,
+}
+
+/// τb's root: the first approach to the apple at `center` (`radius`), from G's shoulder
+/// (`shell.center`) towards it or turned a little, that passes every check. Returns it, or how
+/// many approaches failed on which check.
+pub fn choose_goal<P, Q, R>(center: DVec3, radius: f64, shell: &GraspShell, checks: GoalChecks<P, Q, R>) -> Result<Goal, String>
+where
+    P: Fn(DMat3, DVec3) -> bool,
+    Q: Fn(DMat3, DVec3) -> bool,
+    R: Fn(DMat3, DVec3) -> bool,
+{
+    let u0 = (center - shell.center).normalize_or_zero();
+    let side = u0.cross(DVec3::Z).normalize_or(DVec3::X);
+    let mut failed = std::collections::BTreeMap::new();
+    for &(rise, turn) in &GOAL_DIRECTIONS_DEG {
+        let direction = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * u0);
+        let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
+        for &roll in &GOAL_ROLLS {
+            let rotation = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
+            let why = if !(checks.pregrasp_free)(rotation, pregrasp) {
+                format!("pre-grasp point not {}", checks.evidence)
+            } else if !(checks.grasp_free)(rotation, pregrasp) {
+                format!("grasp not {}", checks.evidence)
+            } else if !((checks.reaches)(rotation, pregrasp) && (checks.reaches)(rotation, center)) {
+                "G cannot reach it with the forearm behind the hand".to_owned()
+            } else {
+                return Ok(Goal { rotation, pregrasp });
+            };
+            *failed.entry(why).or_insert(0) += 1;
+        }
+    }
+    let counts: Vec<String> = failed.iter().map(|(why, n)| format!("{why} ×{n}")).collect();
+    Err(counts.join(", "))
 }
 
 /// A root of τa: a node of C (its id in the caller's graph), where G's TCP is and how it is
@@ -308,7 +395,7 @@ impl Search {
     /// Grows the search in one more view, `space` (whose rotation is the goal's, once there is
     /// one): τb's root if it has none yet and `goal` is free here, C's nodes that are free
     /// here as new roots of τa, then at most `params.max_iterations` iterations.
-    pub fn grow_in(&mut self, space: &InImage, goal: Option<Goal>, roots: &[Root], params: Params, rng: &mut impl Rng) -> Result<Found, NoPath> {
+    pub fn grow_in<F: BallFree>(&mut self, space: &TcpSpace<F>, goal: Option<Goal>, roots: &[Root], params: Params, rng: &mut impl Rng) -> Result<Found, NoPath> {
         let view = self.views;
         self.views += 1;
         if self.goal.is_none()

@@ -136,6 +136,36 @@ pub fn link_poses(model: &RobotModel, q: &[f64]) -> Vec<DAffine3> {
     poses
 }
 
+/// Balls (root frame: centre, radius) that hold every collision shape of the links of `model`
+/// but those in `leave_out`, at joints `q`: a cylinder or capsule as balls along its axis, a box
+/// as balls along its longest edge, a sphere as itself. Mesh shapes have no ball cover and are
+/// left out (the UR5 URDFs have none).
+pub fn link_balls(model: &RobotModel, q: &[f64], leave_out: &[usize]) -> Vec<(DVec3, f64)> {
+    let poses = link_poses(model, q);
+    let mut balls = Vec::new();
+    for (link, pose) in poses.iter().enumerate().filter(|(l, _)| !leave_out.contains(l)) {
+        for shape in &model.links[link].collisions {
+            let frame = *pose * shape.origin;
+            // A segment along the local axis `axis` of half length `half`, swept by `radius`.
+            let (axis, half, radius) = match &shape.geometry {
+                LinkGeometry::Cylinder { radius, length } | LinkGeometry::Capsule { radius, length } => (DVec3::Z, length / 2.0, *radius),
+                LinkGeometry::Sphere { radius } => (DVec3::Z, 0.0, *radius),
+                LinkGeometry::Box { size } => {
+                    let h = *size / 2.0;
+                    let (axis, half, rest) = if h.x >= h.y && h.x >= h.z { (DVec3::X, h.x, h.y.hypot(h.z)) } else if h.y >= h.z { (DVec3::Y, h.y, h.x.hypot(h.z)) } else { (DVec3::Z, h.z, h.x.hypot(h.y)) };
+                    (axis, half, rest)
+                }
+                LinkGeometry::Mesh { .. } => continue,
+            };
+            let n = ((2.0 * half / radius.max(1e-3)).ceil() as usize).max(1);
+            let spacing = 2.0 * half / n as f64;
+            let cover = radius.hypot(spacing / 2.0);
+            balls.extend((0..=n).map(|i| (frame.transform_point3(axis * (-half + spacing * i as f64)), cover)));
+        }
+    }
+    balls
+}
+
 /// A disc of a hand's profile, in the plane across its tip's z axis (tip frame, metres), at
 /// the front of the shape it bounds: moving along the axis, the shape sweeps what the disc at
 /// its front sweeps, once the hand has left where it started.
@@ -533,6 +563,45 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
     use std::path::Path;
+
+    #[test]
+    fn link_balls_hold_every_collision_shape() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let dof = model.actuated_joints().len();
+        for _ in 0..20 {
+            let q: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let balls = link_balls(&model, &q, &[]);
+            let poses = link_poses(&model, &q);
+            let mut tested = 0;
+            for (link, pose) in poses.iter().enumerate() {
+                for shape in &model.links[link].collisions {
+                    let frame = *pose * shape.origin;
+                    // Surface points: the rims and the middle of cylinders, the corners of boxes.
+                    let points: Vec<DVec3> = match shape.geometry {
+                        LinkGeometry::Cylinder { radius, length } => (0..3)
+                            .flat_map(|k| (0..8).map(move |a| (k, a)))
+                            .map(|(k, a)| {
+                                let t = a as f64 * std::f64::consts::TAU / 8.0;
+                                DVec3::new(radius * t.cos(), radius * t.sin(), length * (k as f64 / 2.0 - 0.5))
+                            })
+                            .collect(),
+                        LinkGeometry::Box { size } => (0..8).map(|c| size / 2.0 * DVec3::new([-1.0, 1.0][c & 1], [-1.0, 1.0][(c >> 1) & 1], [-1.0, 1.0][c >> 2])).collect(),
+                        _ => vec![],
+                    };
+                    for p in points.into_iter().map(|p| frame.transform_point3(p)) {
+                        tested += 1;
+                        assert!(balls.iter().any(|(c, r)| c.distance(p) <= r + 1e-9), "link {} point {p} in no ball", model.links[link].name);
+                    }
+                }
+            }
+            assert!(tested > 50);
+        }
+        // Leaving a link out leaves its balls out.
+        let fewer = link_balls(&model, &vec![0.0; dof], &[model.root]);
+        assert!(fewer.len() < link_balls(&model, &vec![0.0; dof], &[]).len());
+    }
 
     fn ur5(urdf: &str, tip: &str) -> ArmKinematics {
         let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");

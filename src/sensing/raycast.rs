@@ -102,6 +102,25 @@ impl Shape {
     }
 }
 
+impl Shape {
+    /// Whether the ball at `center` with `radius` overlaps the primitive (touching counts).
+    pub fn overlaps_ball(&self, center: Vec3, radius: f32) -> bool {
+        match *self {
+            Shape::Sphere { center: c, radius: r } => center.distance_squared(c) <= (r + radius) * (r + radius),
+            Shape::Capsule { a, b, radius: r } => {
+                let ab = b - a;
+                let s = ((center - a).dot(ab) / ab.length_squared().max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+                center.distance_squared(a + ab * s) <= (r + radius) * (r + radius)
+            }
+            Shape::Cuboid { center: c, rotation, half_extents } => {
+                let local = rotation.transpose() * (center - c);
+                let outside = (local.abs() - half_extents).max(Vec3::ZERO);
+                outside.length_squared() <= radius * radius
+            }
+        }
+    }
+}
+
 /// The first thing a ray hits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
@@ -207,6 +226,37 @@ impl RayScene {
             }
         }
         best.map(|(t, i, normal)| Hit { t, id: self.ids[i], normal })
+    }
+
+    /// The caller's index of a primitive the ball overlaps, other than those `skip` names, if
+    /// any (which one, when several do, is the BVH's order).
+    pub fn overlapping_ball(&self, center: Vec3, radius: f32, skip: impl Fn(u32) -> bool) -> Option<u32> {
+        if self.shapes.is_empty() {
+            return None;
+        }
+        let c = Vec3A::from(center);
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if (c.clamp(node.min, node.max) - c).length_squared() > radius * radius {
+                continue;
+            }
+            if node.count > 0 {
+                let start = node.first as usize;
+                for k in start..start + node.count as usize {
+                    if !skip(self.ids[k]) && self.shapes[k].overlaps_ball(center, radius) {
+                        return Some(self.ids[k]);
+                    }
+                }
+                continue;
+            }
+            stack[top] = node.first;
+            stack[top + 1] = node.first + 1;
+            top += 2;
+        }
+        None
     }
 
     /// The same as [`cast`](Self::cast) by testing every primitive: the reference.
@@ -335,6 +385,54 @@ mod tests {
     #[test]
     fn bvh_agrees_with_brute_force_on_random_scenes() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let shapes = random_shapes(&mut rng);
+        let scene = RayScene::new(&shapes);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let dir = Vec3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), 1.0).normalize();
+            let fast = scene.cast(Vec3::ZERO, dir, 0.0, 10.0);
+            let slow = scene.cast_brute_force(Vec3::ZERO, dir, 0.0, 10.0);
+            assert_eq!(fast.map(|h| (h.id, h.t)), slow.map(|h| (h.id, h.t)));
+            hits += fast.is_some() as usize;
+        }
+        assert!(hits > 2_000, "only {hits} hits: the test scene is too sparse to mean anything");
+    }
+
+    #[test]
+    fn ball_overlaps_in_closed_form() {
+        let capsule = Shape::Capsule { a: Vec3::ZERO, b: Vec3::X, radius: 0.1 };
+        assert!(capsule.overlaps_ball(Vec3::new(0.5, 0.25, 0.0), 0.151));
+        assert!(!capsule.overlaps_ball(Vec3::new(0.5, 0.25, 0.0), 0.149));
+        assert!(!capsule.overlaps_ball(Vec3::new(1.3, 0.0, 0.0), 0.19), "past the end cap");
+        let cuboid = Shape::Cuboid { center: Vec3::ZERO, rotation: Mat3::from_rotation_z(std::f32::consts::FRAC_PI_4), half_extents: Vec3::splat(0.5) };
+        // The box's corner along world x lies at 0.5·√2.
+        assert!(cuboid.overlaps_ball(Vec3::new(0.8, 0.0, 0.0), 0.1));
+        assert!(!cuboid.overlaps_ball(Vec3::new(0.8, 0.0, 0.0), 0.08));
+        assert!(cuboid.overlaps_ball(Vec3::ZERO, 0.01), "inside");
+        let sphere = Shape::Sphere { center: Vec3::Z, radius: 0.5 };
+        assert!(sphere.overlaps_ball(Vec3::ZERO, 0.51) && !sphere.overlaps_ball(Vec3::ZERO, 0.49));
+    }
+
+    #[test]
+    fn ball_queries_through_the_bvh_agree_with_testing_every_primitive() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let shapes = random_shapes(&mut rng);
+        let scene = RayScene::new(&shapes);
+        let mut overlapping = 0;
+        for _ in 0..5_000 {
+            let c = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(1.0..3.0));
+            let r = rng.random_range(0.0..0.12);
+            let skipped = rng.random_range(0..shapes.len() as u32);
+            let fast = scene.overlapping_ball(c, r, |id| id == skipped);
+            let every: Vec<u32> = (0..shapes.len() as u32).filter(|&i| i != skipped && shapes[i as usize].overlaps_ball(c, r)).collect();
+            assert_eq!(fast.is_some(), !every.is_empty());
+            assert!(fast.is_none_or(|id| every.contains(&id)));
+            overlapping += fast.is_some() as usize;
+        }
+        assert!(overlapping > 500 && overlapping < 4_500, "{overlapping} of 5000: the test scene cannot tell");
+    }
+
+    fn random_shapes(rng: &mut ChaCha8Rng) -> Vec<Shape> {
         let mut shapes = Vec::new();
         for i in 0..600 {
             let c = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(1.0..3.0));
@@ -348,15 +446,6 @@ mod tests {
                 },
             });
         }
-        let scene = RayScene::new(&shapes);
-        let mut hits = 0;
-        for _ in 0..20_000 {
-            let dir = Vec3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), 1.0).normalize();
-            let fast = scene.cast(Vec3::ZERO, dir, 0.0, 10.0);
-            let slow = scene.cast_brute_force(Vec3::ZERO, dir, 0.0, 10.0);
-            assert_eq!(fast.map(|h| (h.id, h.t)), slow.map(|h| (h.id, h.t)));
-            hits += fast.is_some() as usize;
-        }
-        assert!(hits > 2_000, "only {hits} hits: the test scene is too sparse to mean anything");
+        shapes
     }
 }

@@ -1,0 +1,204 @@
+//! The `oracle` strategy, an upper bound for the others. It knows where the apples truly are and
+//! which space is truly free (the true colliders, [`planning::oracle`](crate::planning::oracle)).
+//! For each apple hanging in G's workspace it chooses a goal whose pre-grasp point and grasp are
+//! free of every collider (the apple's own surface aside), grows HPIRC's RRT-Connect for G's
+//! hand from C's nodes to it, checked exactly, and joins the path to the graph as HPIRC joins
+//! its paths. G then harvests with the same PLAN (Dijkstra in C), moves, grasp and drop as every
+//! strategy; where G would look at the apple (REACHGRAB), it reads its true position instead.
+//!
+//! No arm scans: the oracle needs no image. A pass runs at INITIALIZE, and again in EXTEND
+//! whenever an apple was picked since the last one (an apple gone leaves space free).
+
+use std::collections::BTreeMap;
+
+use bevy::prelude::*;
+use glam::{DAffine3, DVec3};
+use petgraph::graph::NodeIndex;
+use rand_chacha::ChaCha8Rng;
+
+use super::search::{Attempt, arm_facts, c_roots, goal_for, join_path, path_joints, sampling_volume, thread_cpu_seconds};
+use super::{Harvester, log, tick};
+use crate::graph::{Certificate, NodeOutcome};
+use crate::planning::free_space::segment_points;
+use crate::planning::hpirc::{BallFree, Search, TcpSpace, Volume};
+use crate::planning::oracle::{TrueColliders, segment_free};
+use crate::planning::rrt::Params;
+use crate::robot::Arm;
+use crate::robot::kinematics::link_balls;
+use crate::scene::ArmRole;
+use crate::scene::layout::{PartKind, Primitive};
+use crate::sensing::raycast::{RayScene, Shape};
+use crate::sensing::{Surface, surfaces};
+use crate::sim::{CurrentScene, Event, Graph, SimRng};
+use crate::world::{Apple, Fallen, Falling, Held, InBin, WorldPart};
+
+pub(super) fn plugin(app: &mut App) {
+    app.init_resource::<OracleRun>();
+}
+
+/// The oracle's work so far.
+#[derive(Resource, Default)]
+pub struct OracleRun {
+    /// The run's "oracle" stream, taken up by the first pass.
+    rng: Option<ChaCha8Rng>,
+    /// The node of each apple (by scene index) a pass has taken up.
+    nodes: BTreeMap<usize, NodeIndex>,
+    /// Apples in the bin when the last pass ran.
+    picked_at_last_pass: Option<usize>,
+    /// One entry per apple and pass, in order.
+    pub attempts: Vec<Attempt>,
+}
+
+/// What the certificate of an oracle's edge names: no camera, the true colliders.
+pub const ORACLE_EVIDENCE: &str = "oracle";
+
+/// Whether a pass could find something new: none has run, or an apple was picked since.
+pub(super) fn pass_due(world: &World) -> bool {
+    let picked = world.resource::<crate::world::Harvest>().picked.len();
+    world.resource::<OracleRun>().picked_at_last_pass != Some(picked)
+}
+
+/// Every primitive but G's own links, as they are now, with its owner; the hanging apples
+/// among them: (scene index, primitive id, centre, radius), in index order; and the pedestals.
+struct TrueScene {
+    scene: RayScene,
+    owners: Vec<Surface>,
+    apples: Vec<(usize, u32, DVec3, f64)>,
+    pedestals: Vec<u32>,
+}
+
+fn true_scene(world: &mut World) -> TrueScene {
+    let hanging: Vec<usize> = world
+        .query_filtered::<&Apple, (Without<Held>, Without<Falling>, Without<InBin>, Without<Fallen>)>()
+        .iter(world)
+        .map(|a| a.index)
+        .collect();
+    let all = surfaces(world);
+    let (mut shapes, mut owners, mut apples, mut pedestals) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for layer in &all.layers {
+        for (shape, owner) in layer.shapes.iter().zip(&layer.owners) {
+            let id = shapes.len() as u32;
+            match (owner, shape) {
+                (Surface::ArmLink { role: ArmRole::Grasp, .. }, _) => continue,
+                (Surface::Part(PartKind::Apple(i)), Shape::Sphere { center, radius }) if hanging.contains(i) => apples.push((*i, id, center.as_dvec3(), *radius as f64)),
+                (Surface::Part(PartKind::Pedestal(_)), _) => pedestals.push(id),
+                _ => {}
+            }
+            shapes.push(*shape);
+            owners.push(*owner);
+        }
+    }
+    apples.sort_by_key(|a| a.0);
+    TrueScene { scene: RayScene::new(&shapes), owners, apples, pedestals }
+}
+
+/// One pass over the hanging apples in G's workspace that no pass has joined yet. Returns how
+/// many joined C.
+pub(super) fn pass(world: &mut World) -> usize {
+    let picked = world.resource::<crate::world::Harvest>().picked.len();
+    world.resource_mut::<OracleRun>().picked_at_last_pass = Some(picked);
+    let truth = true_scene(world);
+    let shell = arm_facts(world).grasp_shell;
+    let mut joined = 0;
+    for &(index, id, center, radius) in &truth.apples {
+        if !shell.contains(center) {
+            continue;
+        }
+        let known = world.resource::<OracleRun>().nodes.get(&index).copied();
+        // An apple taken up before is planned for again only if no path was found to it.
+        let unjoined = |n: NodeIndex| world.resource::<Graph>().node(n).apple.as_ref().is_some_and(|r| r.blocked.is_some() && r.outcome.is_none());
+        let node = match known {
+            Some(n) if !unjoined(n) => continue,
+            Some(n) => n,
+            None => {
+                let n = world.resource_mut::<Graph>().add_known_apple(center, radius);
+                log(world, Event::Node { node: n.index(), kind: "red_apple", position: center.to_array() });
+                world.resource_mut::<OracleRun>().nodes.insert(index, n);
+                n
+            }
+        };
+        joined += connect(world, &truth, node, id, center, radius) as usize;
+    }
+    joined
+}
+
+/// Plans for one apple (node `node`, primitive `id`): a goal, then RRT-Connect from C on the
+/// true colliders, with HPIRC's budget for one apple (J views of K iterations) in one go.
+fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, center: DVec3, radius: f64) -> bool {
+    let started = thread_cpu_seconds();
+    let spec = world.resource::<CurrentScene>().0.spec.clone();
+    let facts = arm_facts(world);
+    let (shell, hand) = (facts.grasp_shell, &facts.grasp_hand);
+    let step = spec.planning.check_step_m;
+    let everything = TrueColliders { scene: &truth.scene, skip: &|_| false };
+    let but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id };
+    // The rest of G, beyond the hand its balls stand for, at every joint state along the way:
+    // clear of all but leaves (which every strategy lets the arm behind the hand brush, as no
+    // image vouches for it), the apple and G's own pedestal.
+    let brushed = |i: u32| i == id || truth.pedestals.contains(&i) || matches!(truth.owners[i as usize], Surface::Part(PartKind::Leaf(_)));
+    let for_the_arm = TrueColliders { scene: &truth.scene, skip: &brushed };
+    let margin = spec.planning.margin_m;
+    let arm_free = |g: &Arm, q: &[f64]| -> Result<(), String> {
+        let tip = g.model.link(&g.tcp.chain.tip).expect("the TCP link exists");
+        let hand_links = g.model.hand_links(tip);
+        match link_balls(&g.model, q, &hand_links).into_iter().find_map(|(c, r)| for_the_arm.overlapping(g.world_from_base.transform_point3(c), r + margin)) {
+            Some(hit) => Err(format!("G's arm would touch {:?}", truth.owners[hit as usize])),
+            None => Ok(()),
+        }
+    };
+    let space = |view, rotation, volume| TcpSpace { view, shell, volume, hand, rotation, step };
+    let goal = goal_for(
+        world,
+        (center, radius),
+        shell,
+        "free of the true colliders",
+        |rotation, p| space(everything, rotation, Volume::EVERYWHERE).hand_free(p),
+        |profile, rotation, pregrasp| segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| but_the_apple.ball_free(c, r))),
+    );
+    let roots = c_roots(world);
+    let params = Params { epsilon: spec.hpirc.epsilon_m, max_iterations: (spec.hpirc.k * spec.hpirc.j) as usize };
+    let mut search = Search::default();
+    let stream = world.resource::<SimRng>().stream("oracle");
+    let mut rng = world.resource_mut::<OracleRun>().rng.take().unwrap_or(stream);
+    let found = goal.and_then(|goal| {
+        let volume = sampling_volume(&spec, &roots, goal.pregrasp).ok_or("C has no node with joints")?;
+        let found = search.grow_in(&space(everything, goal.rotation, volume), Some(goal), &roots, params, &mut rng).map_err(|e| format!("{e:?}"))?;
+        debug_assert!(found.waypoints.windows(2).all(|w| segment_free(&space(everything, goal.rotation, volume), w[0].0, w[1].0)));
+        let joints = path_joints(world, &found, center, goal.rotation, arm_free).map_err(|e| format!("G cannot follow the path: {e}"))?;
+        Ok((found, joints, goal.rotation))
+    });
+    world.resource_mut::<OracleRun>().rng = Some(rng);
+    let ok = match found {
+        Ok((found, joints, rotation)) => {
+            let certificate = Certificate { camera: ORACLE_EVIDENCE.to_owned(), frame: 0, tick: tick(world), world_from_camera: DAffine3::IDENTITY };
+            join_path(world, node, &found, &joints, rotation, |_| certificate.clone(), "oracle");
+            true
+        }
+        Err(why) => {
+            let reason = format!("no path free of the true colliders from C: {why}");
+            if let Some(record) = world.resource_mut::<Graph>().apple_record_mut(node) {
+                record.blocked = Some(NodeOutcome::NoCertifiedApproach { reason: reason.clone() });
+            }
+            log(world, Event::NoApproach { node: node.index(), from: world.resource::<Harvester>().grasp_node.map_or(0, |n| n.index()), reason });
+            false
+        }
+    };
+    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, iterations: search.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
+    log(world, Event::Oracle { attempt: attempt.clone() });
+    world.resource_mut::<OracleRun>().attempts.push(attempt);
+    ok
+}
+
+/// Where the apple expected at `expected` (`radius`) truly is, if it still hangs there: what
+/// the oracle has in place of a look.
+pub(super) fn apple_at(world: &mut World, expected: DVec3, radius: f64) -> Option<(DVec3, f64)> {
+    world
+        .query_filtered::<(&WorldPart, &Transform), (With<Apple>, Without<Held>, Without<Falling>, Without<InBin>, Without<Fallen>)>()
+        .iter(world)
+        .filter_map(|(part, t)| match part.primitive {
+            Primitive::Sphere { radius } => Some((t.translation.as_dvec3(), radius)),
+            _ => None,
+        })
+        .filter(|(c, r)| c.distance(expected) < 1.5 * radius.max(*r) + 0.02)
+        .min_by(|a, b| a.0.distance(expected).total_cmp(&b.0.distance(expected)))
+}
