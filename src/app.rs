@@ -212,13 +212,20 @@ pub enum VerifyError {
 /// re-run differs (`None`: every tick's state matches). `file` names the recording in errors.
 pub fn verify_recording(recording: &crate::replay::Recording, file: &str, assets_dir: &std::path::Path) -> Result<Option<crate::replay::Divergence>, VerifyError> {
     let h = &recording.header;
-    let label = format!("{file} (scene {})", h.scene_path);
-    let mut scene = crate::scene::load_scene_str(&h.scene_ron, &label, assets_dir).map_err(|error| VerifyError::Scene { file: file.to_owned(), error })?;
-    scene.path = h.scene_path.clone().into();
+    let scene = recorded_scene(recording, file, assets_dir)?;
     let strategy = Strategy::ALL.into_iter().find(|s| s.name() == h.strategy).ok_or_else(|| VerifyError::Strategy { file: file.to_owned(), strategy: h.strategy.clone() })?;
     let options = RunOptions { seed: Some(h.seed), strategy: Some(strategy), max_sim_time_s: Some(h.max_sim_time_s) };
     let rerun = run_episode_logged(Arc::new(scene), options, true, |_| {}).recording.expect("recorded");
     Ok(crate::replay::first_divergence(&recording.ticks, &rerun.ticks))
+}
+
+/// The scene a recording carries, loaded (its URDFs from `assets_dir`).
+pub fn recorded_scene(recording: &crate::replay::Recording, file: &str, assets_dir: &std::path::Path) -> Result<crate::scene::LoadedScene, VerifyError> {
+    let h = &recording.header;
+    let label = format!("{file} (scene {})", h.scene_path);
+    let mut scene = crate::scene::load_scene_str(&h.scene_ron, &label, assets_dir).map_err(|error| VerifyError::Scene { file: file.to_owned(), error })?;
+    scene.path = h.scene_path.clone().into();
+    Ok(scene)
 }
 
 /// The report of a finished episode (fields not computed yet are `None`).

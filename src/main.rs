@@ -96,8 +96,12 @@ enum Command {
         /// Recording file.
         file: PathBuf,
         /// Re-simulate headless and compare tick by tick.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "export")]
         verify: bool,
+        /// Write the recording as MCAP (Foxglove, Rerun): transforms, scene, graph, both
+        /// cameras' images as sensed, and the events as a log.
+        #[arg(long, value_name = "OUT.mcap")]
+        export: Option<PathBuf>,
     },
     /// Run many seeded episodes in parallel and write results.csv, summary.json, plots and
     /// report.md (`bench --scenes ... --out DIR`), or join shards (`bench merge DIR... --out DIR`).
@@ -293,8 +297,9 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             run_headless(scene, episode.options(), HeadlessOutputs { json, events: events.as_deref(), record: record.as_deref(), profile })
         }
         Command::Edit { .. } => Err(not_yet("edit")),
-        Command::Replay { file, verify: false } => Err(not_yet(&format!("playing {} in the viewer (pomona replay FILE --verify re-simulates it)", file.display()))),
-        Command::Replay { file, verify: true } => verify_replay(&file),
+        Command::Replay { file, export: Some(out), .. } => export_replay(&file, &out),
+        Command::Replay { file, verify: false, .. } => Err(not_yet(&format!("playing {} in the viewer (pomona replay FILE --verify re-simulates it; --export OUT.mcap writes it for Foxglove)", file.display()))),
+        Command::Replay { file, verify: true, .. } => verify_replay(&file),
         Command::Bench { merge: Some(BenchCommand::Merge { dirs, out }), .. } => bench_merge(&dirs, &out),
         Command::Bench { merge: None, scenes, seeds, strategies, jobs, max_sim_time, shard, out } => {
             let Some(out) = out.filter(|_| !scenes.is_empty()) else {
@@ -510,12 +515,32 @@ fn run_headless(scene: Arc<LoadedScene>, options: RunOptions, outputs: HeadlessO
 
 /// `pomona replay FILE --verify`: re-simulates the recording and compares every tick. Exit 0 when
 /// all match, 1 at the first tick that differs, 2 when the file or its scene cannot be read.
-fn verify_replay(file: &Path) -> Result<ExitCode, Failure> {
+/// A recording from its file, or the one-line error (exit status 2).
+fn read_recording(file: &Path) -> Result<pomona::replay::Recording, Failure> {
     use pomona::replay::{Recording, ReplayError};
     let name = file.display().to_string();
     let unreadable = |message: String| Failure { message, status: 2 };
     let bytes = std::fs::read(file).map_err(|e| unreadable(ReplayError::Io { file: name.clone(), message: e.to_string() }.to_string()))?;
-    let recording = Recording::decode(&bytes, &name).map_err(|e| unreadable(e.to_string()))?;
+    Recording::decode(&bytes, &name).map_err(|e| unreadable(e.to_string()))
+}
+
+fn export_replay(file: &Path, out: &Path) -> Result<ExitCode, Failure> {
+    let recording = read_recording(file)?;
+    let name = file.display().to_string();
+    let failed = |message: String| Failure { message, status: 2 };
+    let scene = pomona::app::recorded_scene(&recording, &name, &pomona::scene::default_assets_dir()).map_err(|e| failed(e.to_string()))?;
+    let output = std::fs::File::create(out).map_err(|e| failed(format!("{}: cannot create: {e}", out.display())))?;
+    let counts = pomona::replay::mcap::export(&recording, &scene, std::io::BufWriter::new(output), &out.display().to_string()).map_err(|e| failed(e.to_string()))?;
+    let size = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    let topics: Vec<String> = counts.iter().map(|(t, n)| format!("{t} {n}")).collect();
+    println!("wrote {} ({:.1} MB): {}", out.display(), size as f64 / 1e6, topics.join(", "));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn verify_replay(file: &Path) -> Result<ExitCode, Failure> {
+    let recording = read_recording(file)?;
+    let name = file.display().to_string();
+    let unreadable = |message: String| Failure { message, status: 2 };
     match pomona::app::verify_recording(&recording, &name, &pomona::scene::default_assets_dir()).map_err(|e| unreadable(e.to_string()))? {
         None => {
             println!("{name}: verified: all {} ticks re-simulate to the recorded state", recording.ticks.len());

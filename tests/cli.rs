@@ -238,7 +238,7 @@ fn bench_rows_do_not_depend_on_the_number_of_jobs_and_the_summary_comes_from_the
     assert_eq!(embedded, ["harvest_rate"]);
     for plot in embedded {
         assert!(std::fs::read(whole.join(format!("{plot}.png"))).unwrap().starts_with(b"\x89PNG"), "{plot}");
-        assert!(std::fs::read_to_string(whole.join(format!("{plot}.svg"))).unwrap().contains("paper_sim / hpirc"), "{plot}");
+        assert!(std::fs::read_to_string(whole.join(format!("{plot}.svg"))).unwrap().contains("\npaper_sim\n"), "{plot}");
     }
     assert!(report.contains("Silwal et al. 2017"));
 

@@ -121,3 +121,60 @@ fn the_shipped_demos_still_reproduce() {
         assert!(out.contains("verified"), "{out}");
     }
 }
+
+#[test]
+fn the_mcap_export_reads_back_in_time_order_with_the_frames_the_arms_sensed() {
+    use pomona::replay::mcap::{Playback, export, frame_event};
+    use std::collections::BTreeMap;
+    let scene = common::scene("scenes/lab.ron");
+    let options = pomona::sim::RunOptions { max_sim_time_s: Some(8.0), ..Default::default() };
+    let recording = pomona::app::run_episode_logged(scene.clone(), options, true, |_| {}).recording.expect("recorded");
+    let frames: Vec<(u64, pomona::scene::ArmRole, u64, Vec<([f64; 3], f64)>)> = recording
+        .ticks
+        .iter()
+        .flat_map(|t| t.events.iter().filter_map(move |e| frame_event(e).map(|(role, n)| (t.tick, role, n, serde_json::from_value(e["detections"].clone()).unwrap()))))
+        .collect();
+    assert!(frames.len() >= 4, "both arms scan in the first seconds: {} frames", frames.len());
+
+    // Rendered again from the records alone, each frame shows the apples the arm detected then,
+    // to the last bit: the same image, noise and all.
+    let mut playback = Playback::new(&recording, &scene).unwrap();
+    let mut checked = 0;
+    for tick in &recording.ticks {
+        for (_, role, n, recorded) in frames.iter().filter(|f| f.0 == tick.tick) {
+            let (pose, image) = playback.sensed(*role, *n);
+            let found: Vec<([f64; 3], f64)> = pomona::sensing::detect::detect(&image, &pose, &scene.spec.detection).iter().map(|d| (d.center.to_array(), d.radius)).collect();
+            for d in recorded {
+                assert!(found.contains(d), "tick {}, {role:?} frame {n}: {d:?} not in {found:?}", tick.tick);
+                checked += 1;
+            }
+        }
+        playback.advance(tick).unwrap();
+    }
+    assert!(checked > 0, "some frame saw an apple");
+
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    let written = export(&recording, &scene, &mut bytes, "test.mcap").unwrap();
+    let bytes = bytes.into_inner();
+    let mut read: BTreeMap<String, u64> = BTreeMap::new();
+    let mut last_time = 0;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        assert!(message.log_time >= last_time, "{} at {} after {last_time}", message.channel.topic, message.log_time);
+        last_time = message.log_time;
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert!(schema.name.starts_with("foxglove.") && schema.encoding == "jsonschema");
+        serde_json::from_slice::<serde_json::Value>(&message.data).unwrap();
+        *read.entry(message.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(read, written);
+    let events: usize = recording.ticks.iter().map(|t| t.events.len()).sum();
+    let per = |role| frames.iter().filter(|f| f.1 == role).count() as u64;
+    use pomona::scene::ArmRole::{Grasp, Search};
+    assert_eq!(read["/log"], events as u64);
+    assert_eq!((read["/grasp/color"], read["/grasp/depth"], read["/search/color"], read["/search/depth"]), (per(Grasp), per(Grasp), per(Search), per(Search)));
+    assert_eq!(read["/scene"], 1);
+    // 10 Hz of simulated time: 8 s, and the first and last ticks.
+    assert!((80..=82).contains(&read["/tf"]), "{read:?}");
+    assert!(read["/graph"] >= 1);
+}

@@ -106,10 +106,14 @@ fn colour(strategy: &str) -> RGBColor {
     }
 }
 
+/// "orchard": the scene's file stem.
+fn scene_name(s: &Summary) -> String {
+    std::path::Path::new(&s.scene).file_stem().and_then(|n| n.to_str()).unwrap_or(&s.scene).to_owned()
+}
+
 /// "orchard / hpirc": the scene's file stem and the strategy.
 fn group_name(s: &Summary) -> String {
-    let stem = std::path::Path::new(&s.scene).file_stem().and_then(|n| n.to_str()).unwrap_or(&s.scene);
-    format!("{stem} / {}", s.strategy)
+    format!("{} / {}", scene_name(s), s.strategy)
 }
 
 fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summaries: &[Summary], rows: &[Row]) -> Result<(), String> {
@@ -119,14 +123,14 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
         Chart::HarvestRate => {
             let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
                 .iter()
-                .filter_map(|s| Some((group_name(s), s.strategy.as_str(), s.harvest_rate.rate?, s.harvest_rate.ci95?)))
+                .filter_map(|s| Some((scene_name(s), s.strategy.as_str(), s.harvest_rate.rate?, s.harvest_rate.ci95?)))
                 .collect();
-            bar_chart(area, chart.title(), "picked / in reach", 1.1, &bars, &[]).map_err(e)
+            bar_chart(area, chart.title(), "picked / in reach", 1.3, &bars, &[]).map_err(e)
         }
         Chart::CycleTime => {
             let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
                 .iter()
-                .filter_map(|s| Some((group_name(s), s.strategy.as_str(), s.cycle_time_s.median?, [s.cycle_time_s.median?, s.cycle_time_s.p95?])))
+                .filter_map(|s| Some((scene_name(s), s.strategy.as_str(), s.cycle_time_s.median?, [s.cycle_time_s.median?, s.cycle_time_s.p95?])))
                 .collect();
             let top = bars.iter().map(|b| b.3[1]).chain(PUBLISHED_CYCLE_TIMES.iter().map(|p| p.seconds)).fold(1.0, f64::max) * 1.4;
             let marks: Vec<(String, f64)> = PUBLISHED_CYCLE_TIMES.iter().map(|p| (format!("{}: {} s (field)", p.robot, p.seconds), p.seconds)).collect();
@@ -138,7 +142,7 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
                 .filter(|s| s.strategy != "oracle")
                 .filter_map(|s| {
                     let p = s.path_vs_oracle.as_ref()?;
-                    Some((group_name(s), s.strategy.as_str(), p.median?, [p.median?, p.p95?]))
+                    Some((scene_name(s), s.strategy.as_str(), p.median?, [p.median?, p.p95?]))
                 })
                 .collect();
             let top = bars.iter().map(|b| b.3[1]).fold(1.0, f64::max) * 1.3;
@@ -182,7 +186,8 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
     }
 }
 
-/// Bars with whiskers (`[low, high]`), one per group, and grey reference lines.
+/// Bars with whiskers (`[low, high]`), one per group, labelled by scene and coloured by strategy
+/// (a legend says which), and reference lines.
 fn bar_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
@@ -228,7 +233,19 @@ fn bar_chart<DB: DrawingBackend>(
             .label(label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    if !marks.is_empty() {
+    let mut strategies: Vec<&str> = Vec::new();
+    for b in bars {
+        if !strategies.contains(&b.1) {
+            strategies.push(b.1);
+        }
+    }
+    for strategy in &strategies {
+        let c = colour(strategy);
+        ctx.draw_series(std::iter::empty::<Rectangle<(SegmentValue<u32>, f64)>>())?
+            .label(*strategy)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], c.filled()));
+    }
+    if !marks.is_empty() || !strategies.is_empty() {
         ctx.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.9)).border_style(BLACK).label_font(("sans-serif", 14)).draw()?;
     }
     Ok(())
@@ -267,9 +284,9 @@ mod tests {
         let names: Vec<&str> = plots.iter().map(|p| p.name).collect();
         // No planning times in the rows: that chart is left out.
         assert_eq!(names, ["harvest_rate", "cycle_time", "path_cost"]);
-        assert!(plots[2].svg.contains("the oracle") && !plots[2].svg.contains("lab / oracle"), "the oracle is the reference line, not a bar");
+        assert!(plots[2].svg.contains("the oracle") && !plots[2].svg.contains("\noracle\n"), "the oracle is the reference line, not a bar");
         for p in &plots {
-            assert!(p.svg.starts_with("<svg") && p.svg.contains("lab / hpirc"), "{}", p.name);
+            assert!(p.svg.starts_with("<svg") && p.svg.contains("\nlab\n") && p.svg.contains("\nhpirc\n"), "{}", p.name);
             assert_eq!(&p.png[1..4], b"PNG");
         }
         assert!(plots[1].svg.contains(PUBLISHED_CYCLE_TIMES[0].robot));

@@ -10,6 +10,7 @@
 //! [`TickRecord`] per tick. Integers are little-endian.
 
 pub mod record;
+pub mod mcap;
 
 use std::io::Read;
 

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
-use glam::{DAffine3, DQuat, DVec3, EulerRot};
+use glam::{DAffine3, DQuat};
 
 use super::kinematics::{ArmKinematics, link_poses};
 use super::model::{LinkGeometry, LinkShape, RobotModel};
@@ -102,10 +102,6 @@ pub fn affine_to_transform(a: &DAffine3) -> Transform {
     Transform { translation: a.translation.as_vec3(), rotation: DQuat::from_mat3(&a.matrix3).as_quat(), scale: Vec3::ONE }
 }
 
-fn base_pose(position: DVec3, yaw: f64) -> DAffine3 {
-    DAffine3::from_rotation_translation(DQuat::from_rotation_z(yaw), position)
-}
-
 /// A link's collision shapes as one compound Rapier collider (`None` if it has none).
 fn link_collider(shapes: &[LinkShape]) -> Option<Collider> {
     let parts: Vec<(Vec3, Quat, Collider)> = shapes
@@ -138,10 +134,9 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
         // Scene validation checked that both links exist.
         let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
         let camera = ArmKinematics::new(model, &spec.camera.link).expect("validated camera link");
-        let world_from_base = base_pose(spec.base.position, spec.base.yaw);
+        let world_from_base = spec.world_from_base();
         let q = if spec.initial_joints.is_empty() { scan_start(spec, &camera, &world_from_base) } else { spec.initial_joints.clone() };
-        let r = spec.camera.mount_rpy;
-        let camera_mount = DAffine3::from_rotation_translation(DQuat::from_euler(EulerRot::ZYX, r.z, r.y, r.x), spec.camera.mount_translation);
+        let camera_mount = spec.camera.mount();
         let mut arm = Arm {
             role: spec.role,
             index,

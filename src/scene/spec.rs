@@ -216,6 +216,11 @@ impl ScanSpec {
 }
 
 impl ArmSpec {
+    /// The base frame in the world: at `base.position`, turned by `base.yaw` about the vertical.
+    pub fn world_from_base(&self) -> glam::DAffine3 {
+        glam::DAffine3::from_rotation_translation(glam::DQuat::from_rotation_z(self.base.yaw), self.base.position)
+    }
+
     /// The scan, with the role's default applied.
     pub fn scan(&self) -> ScanSpec {
         self.scan.clone().unwrap_or_else(|| ScanSpec::default_for(self.role))
@@ -269,6 +274,12 @@ pub struct CameraSpec {
 }
 
 impl CameraSpec {
+    /// The optical frame in the camera link's frame.
+    pub fn mount(&self) -> glam::DAffine3 {
+        let r = self.mount_rpy;
+        glam::DAffine3::from_rotation_translation(glam::DQuat::from_euler(glam::EulerRot::ZYX, r.z, r.y, r.x), self.mount_translation)
+    }
+
     /// The vertical field of view, with the square-pixel default applied, degrees.
     pub fn vfov_deg(&self) -> f64 {
         self.vfov_deg.unwrap_or_else(|| {

@@ -1,15 +1,17 @@
 //! RGB-D sensing by ray casting, and apple detection from the images.
 //!
-//! `raycast`, `camera` and `detect` are pure; `plugin` gathers the surfaces from the ECS and
-//! renders an arm's camera. Detection sees only colour and depth, never which body a ray hit.
+//! `raycast`, `camera`, `surfaces` and `detect` are pure; `plugin` gathers the surfaces from the
+//! ECS and renders an arm's camera. Detection sees only colour and depth, never which body a ray hit.
 
 pub mod camera;
 pub mod detect;
 pub mod output;
 mod plugin;
 pub mod raycast;
+pub mod surfaces;
 
-pub use plugin::{Capture, CaptureTiming, SensorFrames, Surface, Surfaces, capture, capture_timed, plugin, preview, surfaces};
+pub use plugin::{Capture, CaptureTiming, SensorFrames, capture, capture_timed, plugin, preview, surfaces};
+pub use surfaces::{Surface, Surfaces};
 
 use glam::{DAffine3, DQuat, Mat3, Vec3};
 

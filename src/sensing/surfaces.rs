@@ -1,0 +1,155 @@
+//! The surfaces a camera sees at one instant, and how a camera renders them: the static layer
+//! (tree, bin, ground, pedestals: built once), and the moving one (apples and arm links). Pure:
+//! the simulation gathers the moving parts from its bodies (`plugin::surfaces`), a recording
+//! from its records (`replay::mcap`), and both render the same frames.
+
+use std::sync::Arc;
+
+use glam::{Affine3A, DAffine3, Quat};
+use rand::RngCore;
+use serde_json::json;
+
+use super::camera::{DepthRange, Frame, Intrinsics, Layer, Noise, apply_noise, render, render_reference};
+use super::raycast::{RayScene, Shape};
+use super::{link_shape, primitive_shape, srgb_to_linear};
+use crate::robot::model::LinkShape;
+use crate::scene::layout::{PartKind, Pose, Primitive, world_parts};
+use crate::scene::{ArmRole, CameraSpec, Material, SceneGeometry, SceneSpec};
+
+/// What a surface belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Surface {
+    Part(PartKind),
+    ArmLink { role: ArmRole, link: usize },
+}
+
+/// Primitives with their materials, colours and owners, and a BVH over them.
+#[derive(Debug)]
+pub struct SurfaceLayer {
+    pub scene: RayScene,
+    pub shapes: Vec<Shape>,
+    pub materials: Vec<Material>,
+    /// Linear RGB, for shading.
+    pub colors: Vec<[f32; 3]>,
+    pub owners: Vec<Surface>,
+}
+
+impl SurfaceLayer {
+    pub fn new(items: Vec<(Shape, Material, [f32; 3], Surface)>) -> Self {
+        let shapes: Vec<Shape> = items.iter().map(|i| i.0).collect();
+        Self {
+            scene: RayScene::new(&shapes),
+            materials: items.iter().map(|i| i.1).collect(),
+            colors: items.iter().map(|i| i.2.map(srgb_to_linear)).collect(),
+            owners: items.iter().map(|i| i.3).collect(),
+            shapes,
+        }
+    }
+}
+
+/// Every surface at one instant: the static layer and the moving one.
+#[derive(Debug)]
+pub struct Surfaces {
+    pub layers: [Arc<SurfaceLayer>; 2],
+}
+
+impl Surfaces {
+    /// The owner of a frame's `hit` value.
+    pub fn owner(&self, hit: u32) -> Option<Surface> {
+        let layer = self.layers.get((hit >> 24) as usize)?;
+        layer.owners.get((hit & 0x00FF_FFFF) as usize).copied()
+    }
+
+    /// The `hit` value pixels showing `surface` carry.
+    pub fn hit_id(&self, surface: Surface) -> Option<u32> {
+        self.layers.iter().enumerate().find_map(|(l, layer)| layer.owners.iter().position(|o| *o == surface).map(|i| ((l as u32) << 24) | i as u32))
+    }
+
+    pub fn render(&self, world_from_camera: &DAffine3, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
+        render(&self.as_layers(), &to_affine3a(world_from_camera), intrinsics, range)
+    }
+
+    /// [`render`](Self::render) without the BVH (every ray tests every primitive): the reference.
+    pub fn render_reference(&self, world_from_camera: &DAffine3, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
+        render_reference(&self.as_layers(), &to_affine3a(world_from_camera), intrinsics, range)
+    }
+
+    fn as_layers(&self) -> Vec<Layer<'_>> {
+        self.layers.iter().map(|l| Layer { scene: &l.scene, colors: &l.colors }).collect()
+    }
+
+    /// Every primitive the cameras see, in the world frame (the `colliders.json` format).
+    pub fn to_json(&self) -> serde_json::Value {
+        let list: Vec<serde_json::Value> = self
+            .layers
+            .iter()
+            .flat_map(|l| l.shapes.iter().zip(&l.materials))
+            .map(|(shape, material)| match *shape {
+                Shape::Sphere { center, radius } => json!({"kind": "sphere", "center": center.to_array(), "radius": radius, "material": material.name()}),
+                Shape::Capsule { a, b, radius } => json!({"kind": "capsule", "a": a.to_array(), "b": b.to_array(), "radius": radius, "material": material.name()}),
+                Shape::Cuboid { center, rotation, half_extents } => json!({
+                    "kind": "cuboid",
+                    "center": center.to_array(),
+                    "rotation": Quat::from_mat3(&rotation).to_array(),
+                    "half_extents": half_extents.to_array(),
+                    "material": material.name(),
+                }),
+            })
+            .collect();
+        serde_json::Value::Array(list)
+    }
+}
+
+fn to_affine3a(pose: &DAffine3) -> Affine3A {
+    Affine3A::from_mat3_translation(pose.matrix3.as_mat3(), pose.translation.as_vec3())
+}
+
+/// Everything but the apples and the arms: the layer that never moves.
+pub fn static_layer(spec: &SceneSpec, geometry: &SceneGeometry) -> Arc<SurfaceLayer> {
+    let items = world_parts(spec, geometry)
+        .iter()
+        .filter(|p| !matches!(p.kind, PartKind::Apple(_)))
+        .map(|p| (primitive_shape(p.primitive, &p.pose), p.material, p.material.instance_color(p.kind.key()), Surface::Part(p.kind)))
+        .collect();
+    Arc::new(SurfaceLayer::new(items))
+}
+
+/// An apple where it is now: what it is, its pose, its shape.
+pub type ApplePose = (PartKind, Pose, Primitive);
+/// An arm link where it is now: the arm, the link's index, its world pose, its collision shapes.
+pub type LinkPose = (ArmRole, usize, DAffine3, Vec<LinkShape>);
+
+/// Every surface: the static layer, then the apples (in scene order) and the arms' links (by arm,
+/// then link).
+pub fn assemble(static_layer: Arc<SurfaceLayer>, mut apples: Vec<ApplePose>, mut links: Vec<LinkPose>) -> Surfaces {
+    apples.sort_by_key(|a| a.0);
+    links.sort_by_key(|l| (l.0, l.1));
+    let mut items = Vec::new();
+    for (kind, pose, primitive) in apples {
+        items.push((primitive_shape(primitive, &pose), Material::Apple, Material::Apple.instance_color(kind.key()), Surface::Part(kind)));
+    }
+    for (role, link, pose, shapes) in links {
+        let key = (6 << 32) | ((role as u64) << 16) | link as u64;
+        for shape in shapes.iter().filter_map(|s| link_shape(s, &pose)) {
+            items.push((shape, Material::Arm, Material::Arm.instance_color(key), Surface::ArmLink { role, link }));
+        }
+    }
+    Surfaces { layers: [static_layer, Arc::new(SurfaceLayer::new(items))] }
+}
+
+/// The seed of the noise of `role`'s frame number `frame` in a run of seed `seed`: each frame
+/// draws from its own stream, so any frame can be rendered again on its own.
+pub fn noise_seed(seed: u64, role: ArmRole, frame: u64) -> u64 {
+    crate::rng::derive(seed, &format!("sensing.noise.{}.{frame}", role.name())).next_u64()
+}
+
+/// What a camera of `camera`'s make at `world_from_camera` sees of `surfaces`, with the noise of
+/// `noise_seed` if given.
+pub fn render_camera(surfaces: &Surfaces, world_from_camera: &DAffine3, camera: &CameraSpec, noise_seed: Option<u64>) -> Frame {
+    let range = DepthRange { min: camera.min_range_m as f32, max: camera.max_range_m as f32 };
+    let mut frame = surfaces.render(world_from_camera, &Intrinsics::from_spec(camera), range);
+    if let Some(seed) = noise_seed {
+        apply_noise(&mut frame, &Noise::default(), seed);
+    }
+    frame
+}
