@@ -102,6 +102,18 @@ enum Command {
         /// cameras' images as sensed, and the events as a log.
         #[arg(long, value_name = "OUT.mcap")]
         export: Option<PathBuf>,
+        /// Playback: start at this tick (paused).
+        #[arg(long, value_name = "TICK", default_value_t = 0)]
+        at: u64,
+        /// Playback: render N frames, save the window as this PNG, and exit.
+        #[arg(long, value_name = "PATH")]
+        screenshot: Option<PathBuf>,
+        /// Frames to render before the screenshot.
+        #[arg(long, default_value_t = 60, value_name = "N")]
+        frames: u32,
+        /// Window size in pixels.
+        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
+        size: (u32, u32),
     },
     /// Run many seeded episodes in parallel and write results.csv, summary.json, plots and
     /// report.md (`bench --scenes ... --out DIR`), or join shards (`bench merge DIR... --out DIR`).
@@ -298,8 +310,8 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         }
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { file, export: Some(out), .. } => export_replay(&file, &out),
-        Command::Replay { file, verify: false, .. } => Err(not_yet(&format!("playing {} in the viewer (pomona replay FILE --verify re-simulates it; --export OUT.mcap writes it for Foxglove)", file.display()))),
         Command::Replay { file, verify: true, .. } => verify_replay(&file),
+        Command::Replay { file, at, screenshot, frames, size, .. } => play_replay(&file, at, ViewRequest { screenshot, frames, size, report_at_end: None, record: None }),
         Command::Bench { merge: Some(BenchCommand::Merge { dirs, out }), .. } => bench_merge(&dirs, &out),
         Command::Bench { merge: None, scenes, seeds, strategies, jobs, max_sim_time, shard, out } => {
             let Some(out) = out.filter(|_| !scenes.is_empty()) else {
@@ -535,6 +547,52 @@ fn export_replay(file: &Path, out: &Path) -> Result<ExitCode, Failure> {
     let topics: Vec<String> = counts.iter().map(|(t, n)| format!("{t} {n}")).collect();
     println!("wrote {} ({:.1} MB): {}", out.display(), size as f64 / 1e6, topics.join(", "));
     Ok(ExitCode::SUCCESS)
+}
+
+/// `replay FILE`: the recording in the viewer, from its records.
+fn play_replay(file: &Path, at: u64, view: ViewRequest) -> Result<ExitCode, Failure> {
+    let started = std::time::Instant::now();
+    let recording = read_recording(file)?;
+    let name = file.display().to_string();
+    let failed = |message: String| Failure { message, status: 2 };
+    let scene = pomona::app::recorded_scene(&recording, &name, &pomona::scene::default_assets_dir()).map_err(|e| failed(e.to_string()))?;
+    let strategy = Strategy::ALL.into_iter().find(|s| s.name() == recording.header.strategy).ok_or_else(|| failed(format!("{name}: unknown strategy {:?}", recording.header.strategy)))?;
+    let options = RunOptions { seed: Some(recording.header.seed), strategy: Some(strategy), max_sim_time_s: Some(recording.header.max_sim_time_s) };
+    let apples = pomona::scene::layout::world_parts(&scene.spec, &scene.geometry)
+        .into_iter()
+        .filter(|p| matches!(p.kind, pomona::scene::layout::PartKind::Apple(_)))
+        .map(|p| (p.pose.translation.as_vec3().to_array(), p.pose.rotation.as_quat().to_array()))
+        .collect();
+    let index = recording.ticks.iter().position(|t| t.tick >= at).unwrap_or(recording.ticks.len().saturating_sub(1));
+    let timeline = pomona::replay::timeline::Timeline::new(recording, apples);
+    let read = started.elapsed().as_secs_f64();
+    // The slowest moments to scrub to: the last ticks before a keyframe, where the graph is largest.
+    let key = pomona::replay::timeline::KEYFRAME_TICKS;
+    let scrub_ms = [timeline.len().saturating_sub(1), (timeline.len() / key * key).saturating_sub(1)]
+        .iter()
+        .map(|&k| {
+            let scrub = std::time::Instant::now();
+            let _ = timeline.moment(k);
+            scrub.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(0.0, f64::max);
+    eprintln!("{name}: {} ticks, {} keyframes, read in {read:.2} s; a scrub takes at most {scrub_ms:.2} ms", timeline.len(), timeline.len().div_ceil(pomona::replay::timeline::KEYFRAME_TICKS));
+    open_playback(Arc::new(scene), options, Arc::new(timeline), index, view)
+}
+
+#[cfg(feature = "viewer")]
+fn open_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<pomona::replay::timeline::Timeline>, at: usize, view: ViewRequest) -> Result<ExitCode, Failure> {
+    use pomona::viewer::{ViewOptions, display_problem, run_playback};
+    if let Some(problem) = display_problem() {
+        return Err(Failure { message: format!("cannot play the recording: {problem} (pomona replay FILE --verify needs no window)"), status: 1 });
+    }
+    let ok = run_playback(scene, options, timeline, at, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, report_at_end: None, record: None });
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+#[cfg(not(feature = "viewer"))]
+fn open_playback(_: Arc<LoadedScene>, _: RunOptions, _: Arc<pomona::replay::timeline::Timeline>, _: usize, _: ViewRequest) -> Result<ExitCode, Failure> {
+    Err(Failure { message: "this build has no viewer (built without the `viewer` feature)".into(), status: 2 })
 }
 
 fn verify_replay(file: &Path) -> Result<ExitCode, Failure> {

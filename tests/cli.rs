@@ -85,7 +85,7 @@ fn a_missing_scene_file_is_exit_status_2() {
 
 #[test]
 fn commands_of_later_issues_say_so() {
-    for args in [&["edit", "scenes/lab.ron"][..], &["replay", "x.rec"]] {
+    for args in [&["edit", "scenes/lab.ron"][..]] {
         let out = pomona(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"), "{args:?}");

@@ -7,35 +7,60 @@ mod common;
 use std::collections::HashSet;
 use std::process::Command;
 
-#[test]
-fn viewer_screenshot_shows_the_scene() {
+/// Runs pomona under Xvfb with `args` and `--screenshot FILE` (`name` tells the file apart), and
+/// returns the screenshot's RGB pixels, after checking it is 640×400 and not blank or flat.
+fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
     let has_xvfb = Command::new("sh").args(["-c", "command -v xvfb-run"]).output().is_ok_and(|o| o.status.success());
     assert!(has_xvfb, "xvfb-run is needed for the viewer test: apt-get install xvfb mesa-vulkan-drivers");
-    let shot = std::env::temp_dir().join(format!("pomona-view-{}.png", std::process::id()));
+    let shot = std::env::temp_dir().join(format!("pomona-{name}-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&shot);
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
         .arg(env!("CARGO_BIN_EXE_pomona"))
-        .args(["view", "scenes/lab.ron", "--size", "640x400", "--frames", "30", "--screenshot"])
+        .args(args)
+        .args(["--size", "640x400", "--frames", "30", "--screenshot"])
         .arg(&shot)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("xvfb-run starts");
     assert!(out.status.success(), "viewer failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
-
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).expect("screenshot written")));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
     assert_eq!((info.width, info.height), (640, 400));
     let channels = info.line_size / info.width as usize;
-    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(channels).collect();
-    let distinct: HashSet<&[u8]> = pixels.iter().map(|p| &p[..3]).collect();
-    assert!(distinct.len() > 200, "only {} distinct colours: blank or flat", distinct.len());
-    // Apples are drawn: some pixels are strongly red.
-    let red = pixels.iter().filter(|p| p[0] > 120 && (p[1] as u32) < p[0] as u32 / 2 && (p[2] as u32) < p[0] as u32 / 2).count();
-    assert!(red > 20, "no apple-red pixels ({red})");
+    let pixels: Vec<[u8; 3]> = buf[..info.buffer_size()].chunks(channels).map(|p| [p[0], p[1], p[2]]).collect();
+    let distinct: HashSet<[u8; 3]> = pixels.iter().copied().collect();
+    assert!(distinct.len() > 200, "{name}: only {} distinct colours: blank or flat", distinct.len());
     let _ = std::fs::remove_file(&shot);
+    pixels
+}
+
+/// Strongly red pixels: apples.
+fn apple_red(pixels: &[[u8; 3]]) -> usize {
+    pixels.iter().filter(|p| p[0] > 120 && (p[1] as u32) < p[0] as u32 / 2 && (p[2] as u32) < p[0] as u32 / 2).count()
+}
+
+#[test]
+fn viewer_screenshot_shows_the_scene() {
+    let pixels = screenshot("view", &["view", "scenes/lab.ron"]);
+    let red = apple_red(&pixels);
+    assert!(red > 20, "no apple-red pixels ({red})");
+}
+
+#[test]
+fn a_replay_shows_the_recorded_moment_it_is_scrubbed_to() {
+    // Bright green in the 3D view (left of the camera panels, below the text): the graph's
+    // position nodes and edges (leaves are darker).
+    let node_green = |pixels: &[[u8; 3]]| pixels.iter().enumerate().filter(|(i, p)| i % 640 < 300 && i / 640 > 110 && p[1] > 170 && p[0] < 100 && p[2] < 110).count();
+    let start = screenshot("replay-start", &["replay", "assets/replays/lab.replay", "--at", "0"]);
+    let middle = screenshot("replay-middle", &["replay", "assets/replays/lab.replay", "--at", "9000"]);
+    assert!(apple_red(&middle) > 20, "no apple-red pixels");
+    // By tick 9000 G has scanned and picked twice: the graph has grown, and the arms have moved.
+    assert!(node_green(&middle) > node_green(&start) + 50, "graph nodes: {} at the start, {} at tick 9000", node_green(&start), node_green(&middle));
+    let differ = start.iter().zip(&middle).filter(|(a, b)| a != b).count();
+    assert!(differ > start.len() / 20, "only {differ} pixels differ between tick 0 and tick 9000");
 }
 
 #[test]
@@ -44,7 +69,7 @@ fn a_run_recorded_in_the_viewer_verifies_headless() {
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
         .arg(env!("CARGO_BIN_EXE_pomona"))
-        .args(["run", "scenes/paper_sim.ron", "--max-sim-time", "1", "--record"])
+        .args(["run", "scenes/lab.ron", "--max-sim-time", "1", "--record"])
         .arg(&file)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()

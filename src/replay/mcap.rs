@@ -21,6 +21,7 @@ use std::io::{Seek, Write};
 use glam::{DAffine3, DQuat, DVec3};
 use serde_json::{Value, json};
 
+use super::timeline::GraphView;
 use super::{Recording, TickRecord};
 use crate::robot::kinematics::{ArmKinematics, link_poses};
 use crate::robot::model::LinkGeometry;
@@ -64,8 +65,9 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
     let mut playback = Playback::new(recording, scene)?;
     let tf_every = ((TF_PERIOD_S / dt).round() as u64).max(1);
     send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, 0, &scene_update(0, dt, &parts, &playback.arms))?;
-    let mut graph = GraphState::default();
+    let mut graph = GraphView::default();
     for (k, tick) in recording.ticks.iter().enumerate() {
+        let mut changed = false;
         for event in &tick.events {
             if let Some((role, frame)) = frame_event(event) {
                 let (_, image) = playback.sensed(role, frame);
@@ -74,11 +76,10 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
                 }
             }
             send(&mut writer, &mut topics, "/log", Schema::Log, tick.tick, &log_message(tick.tick, dt, event))?;
-            graph.apply(event);
+            changed |= graph.apply(event);
         }
-        if graph.changed {
-            send(&mut writer, &mut topics, "/graph", Schema::SceneUpdate, tick.tick, &graph.update(tick.tick, dt))?;
-            graph.changed = false;
+        if changed {
+            send(&mut writer, &mut topics, "/graph", Schema::SceneUpdate, tick.tick, &graph_update(&graph, tick.tick, dt))?;
         }
         let moved = playback.advance(tick)?;
         let last = k + 1 == recording.ticks.len();
@@ -336,77 +337,29 @@ fn scene_update(tick: u64, dt: f64, parts: &[Part], arms: &ArmPoser) -> Value {
     json!({"deletions": [], "entities": entities})
 }
 
-/// The harvest graph as the events build it.
-#[derive(Default)]
-struct GraphState {
-    /// Node → (kind, position).
-    nodes: BTreeMap<u64, (String, [f64; 3])>,
-    /// (a, b) → edge kind and provenance.
-    edges: BTreeMap<(u64, u64), (String, String)>,
-    changed: bool,
-}
-
-impl GraphState {
-    fn apply(&mut self, event: &Value) {
-        let field = |k: &str| event.get(k);
-        match field("event").and_then(Value::as_str) {
-            Some("node") => {
-                if let (Some(n), Some(kind), Some(p)) = (field("node").and_then(Value::as_u64), field("kind").and_then(Value::as_str), field("position").and_then(|p| serde_json::from_value::<[f64; 3]>(p.clone()).ok())) {
-                    self.nodes.insert(n, (kind.to_owned(), p));
-                    self.changed = true;
-                }
-            }
-            Some("edge") => {
-                if let (Some(a), Some(b), Some(kind)) = (field("a").and_then(Value::as_u64), field("b").and_then(Value::as_u64), field("kind").and_then(Value::as_str)) {
-                    let provenance = field("provenance").and_then(Value::as_str).unwrap_or("").to_owned();
-                    // A visibility edge with a certified approach: the apple is red (HPIRC turned it).
-                    if kind == "visibility"
-                        && let Some(node) = self.nodes.get_mut(&b)
-                        && node.0 == "blue_apple"
-                        && provenance.contains("certified")
-                    {
-                        node.0 = "red_apple".into();
-                    }
-                    self.edges.insert((a, b), (kind.to_owned(), provenance));
-                    self.changed = true;
-                }
-            }
-            Some("outcome") => {
-                let outcome = event.pointer("/outcome/outcome").and_then(Value::as_str);
-                if let (Some(n), Some("released" | "gone")) = (field("node").and_then(Value::as_u64), outcome)
-                    && let Some(node) = self.nodes.get_mut(&n)
-                {
-                    node.0 = "position".into();
-                    self.changed = true;
-                }
-            }
-            _ => {}
-        }
-    }
-
-    fn update(&self, tick: u64, dt: f64) -> Value {
-        let colour = |kind: &str| match kind {
-            "red_apple" => [0.9, 0.1, 0.1],
-            "blue_apple" => [0.15, 0.35, 0.95],
-            _ => [0.1, 0.8, 0.2],
+/// The graph as Foxglove primitives: nodes as spheres, edges as lines.
+fn graph_update(graph: &GraphView, tick: u64, dt: f64) -> Value {
+    let colour = |kind: &str| match kind {
+        "red_apple" => [0.9, 0.1, 0.1],
+        "blue_apple" => [0.15, 0.35, 0.95],
+        _ => [0.1, 0.8, 0.2],
+    };
+    let mut prims: Vec<(&str, Value)> = graph
+        .nodes
+        .values()
+        .map(|(kind, p)| ("spheres", json!({"pose": pose_json(DVec3::from(*p), DQuat::IDENTITY), "size": vec3(DVec3::splat(0.03)), "color": rgba(colour(kind), 1.0)})))
+        .collect();
+    for ((a, b), (kind, provenance)) in &graph.edges {
+        let (Some(pa), Some(pb)) = (graph.nodes.get(a), graph.nodes.get(b)) else { continue };
+        let c = match (kind.as_str(), provenance.contains("hpirc") || provenance.contains("oracle")) {
+            ("visibility", _) => [1.0, 0.85, 0.1],
+            (_, true) => [0.9, 0.2, 0.9],
+            _ => [0.9, 0.9, 0.9],
         };
-        let mut prims: Vec<(&str, Value)> = self
-            .nodes
-            .values()
-            .map(|(kind, p)| ("spheres", json!({"pose": pose_json(DVec3::from(*p), DQuat::IDENTITY), "size": vec3(DVec3::splat(0.03)), "color": rgba(colour(kind), 1.0)})))
-            .collect();
-        for ((a, b), (kind, provenance)) in &self.edges {
-            let (Some(pa), Some(pb)) = (self.nodes.get(a), self.nodes.get(b)) else { continue };
-            let c = match (kind.as_str(), provenance.contains("hpirc") || provenance.contains("oracle")) {
-                ("visibility", _) => [1.0, 0.85, 0.1],
-                (_, true) => [0.9, 0.2, 0.9],
-                _ => [0.9, 0.9, 0.9],
-            };
-            let points = [vec3(DVec3::from(pa.1)), vec3(DVec3::from(pb.1))];
-            prims.push(("lines", json!({"type": 2, "pose": pose_json(DVec3::ZERO, DQuat::IDENTITY), "thickness": 3.0, "scale_invariant": true, "points": points, "color": rgba(c, 1.0), "colors": [], "indices": []})));
-        }
-        json!({"deletions": [], "entities": [entity(tick, dt, "graph".into(), "world".into(), false, prims)]})
+        let points = [vec3(DVec3::from(pa.1)), vec3(DVec3::from(pb.1))];
+        prims.push(("lines", json!({"type": 2, "pose": pose_json(DVec3::ZERO, DQuat::IDENTITY), "thickness": 3.0, "scale_invariant": true, "points": points, "color": rgba(c, 1.0), "colors": [], "indices": []})));
     }
+    json!({"deletions": [], "entities": [entity(tick, dt, "graph".into(), "world".into(), false, prims)]})
 }
 
 /// Standard base64 (RFC 4648, with padding): how JSON carries a RawImage's bytes.

@@ -9,8 +9,9 @@
 //! Each record is a u32 length and that many bytes of JSON: first the [`Header`], then a
 //! [`TickRecord`] per tick. Integers are little-endian.
 
-pub mod record;
 pub mod mcap;
+pub mod record;
+pub mod timeline;
 
 use std::io::Read;
 

@@ -47,7 +47,8 @@ pub struct Arm {
     pub world_from_tcp: DAffine3,
     pub world_from_camera: DAffine3,
     /// The body of each link, by link index.
-    links: Vec<Entity>,
+    /// The link bodies, in the model's link order.
+    pub links: Vec<Entity>,
 }
 
 /// A link's body: which arm and link it is, and its visual shapes for the viewer.

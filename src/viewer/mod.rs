@@ -6,6 +6,7 @@ mod feeds;
 mod graph;
 mod hud;
 mod parts;
+mod playback;
 mod screenshot;
 
 use std::path::PathBuf;
@@ -104,6 +105,26 @@ pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOption
         .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(timestep))
         .add_plugins(SimPlugin { scene, options })
         .add_plugins(ViewerPlugin { options: view });
+    app.run().is_success()
+}
+
+/// Plays `timeline` (a recording of `scene`) from tick index `at`, paused, until the window
+/// closes (or the screenshot is saved). Returns false if the screenshot could not be taken.
+pub fn run_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<crate::replay::timeline::Timeline>, at: usize, view: ViewOptions) -> bool {
+    let title = format!("Pomona replay — {}", timeline.recording.header.scene_path);
+    let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
+    let mut app = App::new();
+    // No fixed tick runs: the scene is spawned, then the timeline moves it.
+    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+        .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(std::time::Duration::ZERO))
+        .add_plugins(SimPlugin { scene, options })
+        .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
+        .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
+        .insert_resource(playback::Player::new(timeline, at))
+        .add_plugins((parts::plugin, camera::plugin, feeds::plugin, playback::plugin));
+    if let Some(path) = &view.screenshot {
+        app.add_plugins(screenshot::plugin(path.clone(), view.frames));
+    }
     app.run().is_success()
 }
 

@@ -1,0 +1,196 @@
+//! `pomona replay FILE`: a recording played in the viewer from its records, never simulated
+//! again. The scene is spawned as for a run, but no fixed tick runs: each frame puts the arms
+//! and apples where the timeline says ([`Timeline`]) and draws the graph of that moment. The
+//! camera panels render the recorded poses.
+//!
+//! Keys: Space play/pause; Right/Left one tick (with Shift one second); Up/Down speed ×2/÷2;
+//! Home/End; P, H, C, S the next pick, HPIRC attempt, contact, state change.
+
+use std::sync::Arc;
+
+use bevy::prelude::*;
+
+use crate::replay::timeline::{Moment, Timeline};
+use crate::robot::Arm;
+use crate::scene::layout::PartKind;
+use crate::world::WorldPart;
+
+/// The timeline, where it stands and how it plays.
+#[derive(Resource)]
+pub(super) struct Player {
+    pub timeline: Arc<Timeline>,
+    /// Tick index shown.
+    pub at: usize,
+    pub playing: bool,
+    /// Ticks per frame (at 60 frames a second, 1 is real time); below 1, frames per tick.
+    pub speed: f32,
+    progress: f32,
+    shown: Option<usize>,
+    /// What the last jump looked for and whether it found it.
+    pub note: String,
+}
+
+impl Player {
+    pub fn new(timeline: Arc<Timeline>, at: usize) -> Self {
+        Self { timeline, at, playing: false, speed: 1.0, progress: 0.0, shown: None, note: String::new() }
+    }
+}
+
+/// The moment shown, for drawing.
+#[derive(Resource, Default)]
+pub(super) struct Shown(pub Option<Moment>);
+
+pub(super) fn plugin(app: &mut App) {
+    app.init_resource::<Shown>().add_systems(Update, (controls, advance, show, place_links).chain()).add_systems(Update, (draw_graph, update_hud).after(show)).add_systems(Startup, spawn_hud);
+}
+
+fn controls(keys: Res<ButtonInput<KeyCode>>, mut player: ResMut<Player>) {
+    let last = player.timeline.len().saturating_sub(1);
+    let step = if keys.pressed(KeyCode::ShiftLeft) || keys.pressed(KeyCode::ShiftRight) { 60 } else { 1 };
+    if keys.just_pressed(KeyCode::Space) {
+        player.playing = !player.playing;
+    }
+    if keys.just_pressed(KeyCode::ArrowRight) {
+        player.at = (player.at + step).min(last);
+    }
+    if keys.just_pressed(KeyCode::ArrowLeft) {
+        player.at = player.at.saturating_sub(step);
+    }
+    if keys.just_pressed(KeyCode::ArrowUp) {
+        player.speed = (player.speed * 2.0).min(64.0);
+    }
+    if keys.just_pressed(KeyCode::ArrowDown) {
+        player.speed = (player.speed / 2.0).max(1.0 / 8.0);
+    }
+    if keys.just_pressed(KeyCode::Home) {
+        player.at = 0;
+    }
+    if keys.just_pressed(KeyCode::End) {
+        player.at = last;
+    }
+    for (key, kind, what) in [(KeyCode::KeyP, "grasp", "pick"), (KeyCode::KeyH, "hpirc", "HPIRC attempt"), (KeyCode::KeyC, "contact", "contact"), (KeyCode::KeyS, "state", "state change")] {
+        if keys.just_pressed(key) {
+            match player.timeline.next_event(player.at, kind) {
+                Some(k) => {
+                    player.at = k;
+                    player.note = format!("next {what}: tick {}", player.timeline.recording.ticks[k].tick);
+                }
+                None => player.note = format!("no {what} after this"),
+            }
+        }
+    }
+}
+
+fn advance(mut player: ResMut<Player>) {
+    if !player.playing {
+        return;
+    }
+    player.progress += player.speed;
+    let whole = player.progress.floor();
+    player.progress -= whole;
+    let last = player.timeline.len().saturating_sub(1);
+    player.at = (player.at + whole as usize).min(last);
+    if player.at == last {
+        player.playing = false;
+    }
+}
+
+/// Puts the arms and apples where the moment has them.
+fn show(mut player: ResMut<Player>, mut shown: ResMut<Shown>, mut arms: Query<&mut Arm>, mut parts: Query<(&WorldPart, &mut Transform)>) {
+    if player.shown == Some(player.at) {
+        return;
+    }
+    let Some(moment) = player.timeline.moment(player.at) else { return };
+    for mut arm in &mut arms {
+        if let Some(record) = moment.arms.iter().find(|r| r.role == arm.role.name()) {
+            // A recording's joints are ones the arm had; `place_arm_links` is not running, so the
+            // link transforms are written below.
+            let _ = arm.set_joints(&record.q);
+        }
+    }
+    for (part, mut transform) in &mut parts {
+        if let PartKind::Apple(i) = part.kind
+            && let Some((t, r)) = moment.apples.get(i)
+        {
+            transform.translation = Vec3::from(*t);
+            transform.rotation = Quat::from_array(*r);
+        }
+    }
+    player.shown = Some(player.at);
+    shown.0 = Some(moment);
+}
+
+/// The arms' link bodies follow their arm's joints (as `robot::plugin` does in a run).
+fn place_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut Transform, (With<crate::robot::ArmLink>, Without<WorldPart>)>) {
+    for arm in &arms {
+        let poses = crate::robot::kinematics::link_poses(&arm.model, &arm.q);
+        for (pose, entity) in poses.iter().zip(&arm.links) {
+            if let Ok(mut transform) = transforms.get_mut(*entity) {
+                *transform = crate::robot::affine_to_transform(&(arm.world_from_base * *pose));
+            }
+        }
+    }
+}
+
+const RED: Color = Color::srgb(0.95, 0.1, 0.1);
+const BLUE: Color = Color::srgb(0.15, 0.35, 1.0);
+const GREEN: Color = Color::srgb(0.1, 0.85, 0.2);
+
+/// The graph of the moment: nodes coloured as in the paper, connectivity edges green,
+/// visibility edges red.
+fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
+    let Some(moment) = &shown.0 else { return };
+    let graph = &moment.graph;
+    for ((a, b), (kind, _)) in &graph.edges {
+        let (Some(pa), Some(pb)) = (graph.nodes.get(a), graph.nodes.get(b)) else { continue };
+        let colour = if kind == "visibility" { RED.with_alpha(0.7) } else { GREEN.with_alpha(0.8) };
+        gizmos.line(Vec3::from_array(pa.1.map(|v| v as f32)), Vec3::from_array(pb.1.map(|v| v as f32)), colour);
+    }
+    for (kind, p) in graph.nodes.values() {
+        let colour = match kind.as_str() {
+            "red_apple" => RED,
+            "blue_apple" => BLUE,
+            _ => GREEN,
+        };
+        gizmos.sphere(Isometry3d::from_translation(Vec3::from_array(p.map(|v| v as f32))), 0.02, colour);
+    }
+}
+
+#[derive(Component)]
+struct TimelineText;
+
+fn spawn_hud(mut commands: Commands) {
+    commands.spawn((
+        TimelineText,
+        Text::new(""),
+        TextFont { font_size: FontSize::Px(16.0), ..default() },
+        TextColor(Color::srgb(0.05, 0.05, 0.08)),
+        Node { position_type: PositionType::Absolute, top: px(10), left: px(12), ..default() },
+    ));
+}
+
+fn update_hud(player: Res<Player>, shown: Res<Shown>, mut text: Query<&mut Text, With<TimelineText>>) {
+    let Some(moment) = &shown.0 else { return };
+    let Ok(mut text) = text.single_mut() else { return };
+    let dt = player.timeline.recording.header.timestep_s;
+    let last = player.timeline.recording.ticks.last().map_or(0, |t| t.tick);
+    // The default font has no block or arrow glyphs.
+    let bar_width = 30;
+    let filled = (player.at * bar_width) / player.timeline.len().max(1);
+    let bar: String = (0..bar_width).map(|i| if i < filled { '=' } else if i == filled { '|' } else { '-' }).collect();
+    text.0 = format!(
+        "REPLAY {} (seed {}, {})\n[{bar}]\ntick {} of {last}, t = {:.2} s, {} x{}\nG {} | S {} | {} picked\ngraph: {} nodes | {}\nSpace play/pause, Left/Right tick (Shift: 1 s)\nUp/Down speed, Home/End\nP/H/C/S: next pick/HPIRC/contact/state",
+        player.timeline.recording.header.scene_path,
+        player.timeline.recording.header.seed,
+        player.timeline.recording.header.strategy,
+        moment.tick,
+        moment.tick as f64 * dt,
+        if player.playing { "playing" } else { "paused" },
+        player.speed,
+        moment.grasp_state,
+        moment.search_state,
+        moment.picked,
+        moment.graph.nodes.len(),
+        player.note,
+    );
+}
