@@ -22,6 +22,20 @@ struct Cli {
 }
 
 /// Options shared by the commands that simulate an episode.
+/// The viewer window, and a screenshot to take of it.
+#[derive(clap::Args, Debug, Clone)]
+struct WindowArgs {
+        /// Render N frames, save the window as this PNG, and exit.
+        #[arg(long, value_name = "PATH")]
+        screenshot: Option<PathBuf>,
+        /// Frames to render before the screenshot.
+        #[arg(long, default_value_t = 60, value_name = "N")]
+        frames: u32,
+        /// Window size in pixels.
+        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
+        size: (u32, u32),
+}
+
 #[derive(clap::Args, Debug, Clone)]
 struct EpisodeArgs {
     /// Seed of the run's random number generator (default: the scene's `simulation.seed`).
@@ -51,15 +65,8 @@ enum Command {
         /// Scene file.
         #[arg(default_value = "scenes/lab.ron")]
         scene: PathBuf,
-        /// Render N frames, save the window as this PNG, and exit.
-        #[arg(long, value_name = "PATH")]
-        screenshot: Option<PathBuf>,
-        /// Frames to render before the screenshot.
-        #[arg(long, default_value_t = 60, value_name = "N")]
-        frames: u32,
-        /// Window size in pixels.
-        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
-        size: (u32, u32),
+        #[command(flatten)]
+        window: WindowArgs,
         #[command(flatten)]
         episode: EpisodeArgs,
     },
@@ -105,15 +112,8 @@ enum Command {
         /// Playback: start at this tick (paused).
         #[arg(long, value_name = "TICK", default_value_t = 0)]
         at: u64,
-        /// Playback: render N frames, save the window as this PNG, and exit.
-        #[arg(long, value_name = "PATH")]
-        screenshot: Option<PathBuf>,
-        /// Frames to render before the screenshot.
-        #[arg(long, default_value_t = 60, value_name = "N")]
-        frames: u32,
-        /// Window size in pixels.
-        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
-        size: (u32, u32),
+        #[command(flatten)]
+        window: WindowArgs,
     },
     /// Run many seeded episodes in parallel and write results.csv, summary.json, plots and
     /// report.md (`bench --scenes ... --out DIR`), or join shards (`bench merge DIR... --out DIR`).
@@ -263,9 +263,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::View {
         scene: PathBuf::from("scenes/lab.ron"),
-        screenshot: None,
-        frames: 60,
-        size: (1280, 800),
+        window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800) },
         episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None },
     });
     match execute(command) {
@@ -292,9 +290,9 @@ fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, 
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
     match command {
-        Command::View { scene, screenshot, frames, size, episode } => {
+        Command::View { scene, window, episode } => {
             let scene = load_episode(&scene, &episode)?;
-            let view = ViewRequest { screenshot, frames, size, report_at_end: None, record: None };
+            let view = ViewRequest::window(window);
             open_viewer(scene, episode.options(), view)
         }
         Command::Run { scene, headless, json, record, events, profile, episode } => {
@@ -311,7 +309,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         Command::Edit { .. } => Err(not_yet("edit")),
         Command::Replay { file, export: Some(out), .. } => export_replay(&file, &out),
         Command::Replay { file, verify: true, .. } => verify_replay(&file),
-        Command::Replay { file, at, screenshot, frames, size, .. } => play_replay(&file, at, ViewRequest { screenshot, frames, size, report_at_end: None, record: None }),
+        Command::Replay { file, at, window, .. } => play_replay(&file, at, ViewRequest::window(window)),
         Command::Bench { merge: Some(BenchCommand::Merge { dirs, out }), .. } => bench_merge(&dirs, &out),
         Command::Bench { merge: None, scenes, seeds, strategies, jobs, max_sim_time, shard, out } => {
             let Some(out) = out.filter(|_| !scenes.is_empty()) else {
@@ -618,6 +616,13 @@ struct ViewRequest {
     report_at_end: Option<bool>,
     /// `pomona run --record` in a window.
     record: Option<PathBuf>,
+}
+
+impl ViewRequest {
+    /// A window as the command line asks for it, with no report or recording.
+    fn window(w: WindowArgs) -> Self {
+        Self { screenshot: w.screenshot, frames: w.frames, size: w.size, report_at_end: None, record: None }
+    }
 }
 
 #[cfg(feature = "viewer")]

@@ -12,13 +12,17 @@ pub(super) fn plugin(app: &mut App) {
 struct HudText;
 
 fn spawn_hud(mut commands: Commands) {
-    commands.spawn((
-        HudText,
+    commands.spawn((HudText, hud_text()));
+}
+
+/// The heads-up text's look and place, top left: the run's HUD and the replay's timeline.
+pub(super) fn hud_text() -> impl Bundle {
+    (
         Text::new(""),
         TextFont { font_size: FontSize::Px(16.0), ..default() },
         TextColor(Color::srgb(0.05, 0.05, 0.08)),
         Node { position_type: PositionType::Absolute, top: px(10), left: px(12), ..default() },
-    ));
+    )
 }
 
 fn update_hud(

@@ -160,13 +160,7 @@ fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
 struct TimelineText;
 
 fn spawn_hud(mut commands: Commands) {
-    commands.spawn((
-        TimelineText,
-        Text::new(""),
-        TextFont { font_size: FontSize::Px(16.0), ..default() },
-        TextColor(Color::srgb(0.05, 0.05, 0.08)),
-        Node { position_type: PositionType::Absolute, top: px(10), left: px(12), ..default() },
-    ));
+    commands.spawn((TimelineText, super::hud::hud_text()));
 }
 
 fn update_hud(player: Res<Player>, shown: Res<Shown>, mut text: Query<&mut Text, With<TimelineText>>) {
