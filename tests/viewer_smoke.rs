@@ -7,6 +7,10 @@ mod common;
 use std::collections::HashSet;
 use std::process::Command;
 
+/// One Xvfb server at a time: `xvfb-run -a` picks a free display number, and two started at
+/// once can pick the same one (the second then fails to open its display).
+static XVFB: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Runs pomona under Xvfb with `args` and `--screenshot FILE` (`name` tells the file apart), and
 /// returns the screenshot's RGB pixels, after checking it is 640×400 and not blank or flat.
 fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
@@ -14,6 +18,7 @@ fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
     assert!(has_xvfb, "xvfb-run is needed for the viewer test: apt-get install xvfb mesa-vulkan-drivers");
     let shot = std::env::temp_dir().join(format!("pomona-{name}-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&shot);
+    let _one_at_a_time = XVFB.lock().unwrap_or_else(|e| e.into_inner());
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
         .arg(env!("CARGO_BIN_EXE_pomona"))
@@ -66,6 +71,7 @@ fn a_replay_shows_the_recorded_moment_it_is_scrubbed_to() {
 #[test]
 fn a_run_recorded_in_the_viewer_verifies_headless() {
     let file = std::env::temp_dir().join(format!("pomona-viewer-{}.replay", std::process::id()));
+    let one_at_a_time = XVFB.lock().unwrap_or_else(|e| e.into_inner());
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
         .arg(env!("CARGO_BIN_EXE_pomona"))
@@ -75,6 +81,7 @@ fn a_run_recorded_in_the_viewer_verifies_headless() {
         .output()
         .expect("xvfb-run starts");
     assert!(out.status.success(), "viewer failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+    drop(one_at_a_time);
     assert!(String::from_utf8_lossy(&out.stderr).contains("recorded 60 ticks"), "{}", String::from_utf8_lossy(&out.stderr));
     // A fresh headless process re-simulates every tick the viewer stepped.
     let verify = Command::new(env!("CARGO_BIN_EXE_pomona")).arg("replay").arg(&file).arg("--verify").current_dir(env!("CARGO_MANIFEST_DIR")).env_remove("DISPLAY").output().unwrap();
