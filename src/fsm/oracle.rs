@@ -138,9 +138,12 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
     let brushed = |i: u32| i == id || truth.pedestals.contains(&i) || matches!(truth.owners[i as usize], Surface::Part(PartKind::Leaf(_)));
     let for_the_arm = TrueColliders { scene: &truth.scene, skip: &brushed };
     let margin = spec.planning.margin_m;
+    // The hand's links, which its balls stand for: the same at every joint state.
+    let hand_links = {
+        let g = super::arm(world, ArmRole::Grasp);
+        g.model.hand_links(g.model.link(&g.tcp.chain.tip).expect("the TCP link exists"))
+    };
     let arm_free = |g: &Arm, q: &[f64]| -> Result<(), String> {
-        let tip = g.model.link(&g.tcp.chain.tip).expect("the TCP link exists");
-        let hand_links = g.model.hand_links(tip);
         match link_balls(&g.model, q, &hand_links).into_iter().find_map(|(c, r)| for_the_arm.overlapping(g.world_from_base.transform_point3(c), r + margin)) {
             Some(hit) => Err(format!("G's arm would touch {:?}", truth.owners[hit as usize])),
             None => Ok(()),

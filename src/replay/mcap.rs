@@ -262,7 +262,12 @@ fn rgba(c: [f32; 3], a: f32) -> Value {
 
 fn transforms<'p>(tick: u64, dt: f64, arms: &ArmPoser, q: &[Vec<f64>], apples: impl Iterator<Item = &'p ApplePose>) -> Value {
     let t = |child: String, pose: DAffine3| json!({"timestamp": stamp(tick, dt), "parent_frame_id": "world", "child_frame_id": child, "translation": vec3(pose.translation), "rotation": quat(DQuat::from_mat3(&pose.matrix3))});
-    let mut list: Vec<Value> = arms.links(q).into_iter().map(|(role, link, pose, _)| t(format!("{}/{}", role.name(), arms.scene.robots[role_index(arms, role)].links[link].name), pose)).collect();
+    // Only the frames: the links' poses, not their shapes (`ArmPoser::links` is for rendering).
+    let mut list = Vec::new();
+    for ((spec, model), q) in arms.scene.spec.arms.iter().zip(&arms.scene.robots).zip(q) {
+        let base = spec.world_from_base();
+        list.extend(link_poses(model, q).into_iter().zip(&model.links).map(|(pose, link)| t(format!("{}/{}", spec.role.name(), link.name), base * pose)));
+    }
     for role in [ArmRole::Grasp, ArmRole::Search] {
         list.push(t(format!("{}/camera_optical", role.name()), arms.camera(role, &q[role_index(arms, role)]).1));
     }
