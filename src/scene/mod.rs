@@ -143,9 +143,12 @@ pub fn load_scene_str(text: &str, file: &str, assets_dir: &Path) -> Result<Loade
     Ok(LoadedScene { path: PathBuf::from(file), spec, geometry, assets_dir: assets_dir.to_owned(), robots })
 }
 
-/// The `assets/` folder: `$POMONA_ASSETS` if set, else the one next to the crate's manifest.
+/// The `assets/` folder: `$POMONA_ASSETS` if set, else `./assets` when the working directory has
+/// one (a checkout, wherever the binary was built), else the one next to the crate's manifest.
 pub fn default_assets_dir() -> PathBuf {
-    std::env::var_os("POMONA_ASSETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets"))
+    if let Some(dir) = std::env::var_os("POMONA_ASSETS") {
+        return PathBuf::from(dir);
+    }
+    let here = PathBuf::from("assets");
+    if here.join("urdf").is_dir() { here } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets") }
 }

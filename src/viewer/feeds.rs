@@ -1,6 +1,7 @@
 //! Camera panels, as in the paper's Figs. 9, 10 and 13: each arm's colour image with its
-//! detections outlined, and its depth image, refreshed twice a second. The panels preview the
-//! cameras without noise and without touching the simulation.
+//! detections outlined, and its depth image, redrawn when the moment shown changes (at most twice
+//! a second while it runs). The panels preview the cameras without noise and without touching the
+//! simulation.
 
 use bevy::asset::RenderAssetUsages;
 use bevy::prelude::*;
@@ -63,12 +64,39 @@ fn spawn_panels(mut commands: Commands, mut images: ResMut<Assets<Image>>, scene
     }
 }
 
-fn refresh_panels(world: &mut World, mut since: Local<Option<f32>>) {
-    let now = world.resource::<Time>().elapsed_secs();
-    if since.is_some_and(|t| now - t < REFRESH_S) {
+/// Which moment the panels show and when they were drawn.
+#[derive(Default)]
+struct PanelClock {
+    /// Tick the panels were last drawn at, and when (wall clock).
+    drawn: Option<(u64, f32)>,
+    /// Tick seen in the previous frame.
+    previous: Option<u64>,
+}
+
+/// The tick on screen: the replay's moment in playback, else the simulation's clock.
+fn shown_tick(world: &World) -> Option<u64> {
+    match world.get_resource::<super::playback::Shown>() {
+        Some(shown) => shown.0.as_ref().map(|m| m.tick),
+        None => Some(world.resource::<crate::sim::SimClock>().tick),
+    }
+}
+
+/// Redraws the panels when the moment on screen changed: at once when it has held still for a
+/// frame (a paused or scrubbed replay, an ended run), else at most every `REFRESH_S` of wall
+/// time. Wall time, because a replay's virtual clock does not run.
+fn refresh_panels(world: &mut World, mut clock: Local<PanelClock>) {
+    let now = world.resource::<Time<Real>>().elapsed_secs();
+    let Some(tick) = shown_tick(world) else { return };
+    let settled = clock.previous == Some(tick);
+    clock.previous = Some(tick);
+    let due = match clock.drawn {
+        None => true,
+        Some((drawn_tick, at)) => drawn_tick != tick && (settled || now - at >= REFRESH_S),
+    };
+    if !due {
         return;
     }
-    *since = Some(now);
+    clock.drawn = Some((tick, now));
     for role in [ArmRole::Grasp, ArmRole::Search] {
         let shot = preview(world, role);
         let colour = output::outline_detections(&shot.frame, &shot.world_from_camera, &shot.detections);
