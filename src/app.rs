@@ -296,7 +296,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         pick_attempts_with_wood: attempts_with_wood as u32,
         hpirc_attempts: hpirc.map(|a| a.len() as u32),
         hpirc_successes: hpirc.map(|a| a.iter().filter(|a| a.found).count() as u32),
-        planning_time_ms: planned.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).sum(), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),
+        planning_time_ms: planned.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).fold(0.0, |t, ms| t + ms), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),
         path_length_m: Some(harvester.path_length_m),
         collisions: Some(contacts.by_touched.get("wood").copied().unwrap_or(0)),
         contacts,

@@ -14,7 +14,7 @@ use serde_json::json;
 use crate::app::{headless_app, step_ticks};
 use crate::fsm::{HpircFocus, SearchArm};
 use crate::planning::free_space::DepthView;
-use crate::planning::hpirc::{GraspShell, HandBalls, InImage, Volume, solve_view};
+use crate::planning::hpirc::{DrawnNode, GraspShell, HandBalls, InImage, TreesView, Volume, solve_view};
 use crate::planning::rrt::Params;
 use crate::scene::LoadedScene;
 use crate::sensing::camera::Intrinsics;
@@ -74,12 +74,12 @@ pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, focus: Option<
         std::fs::create_dir_all(&dir).map_err(|e| file_error(&dir, e))?;
         write_depth_png(&dir.join("depth.png"), &view.capture.frame).map_err(|e| file_error(&dir.join("depth.png"), e))?;
         write_json(&dir.join("camera.json"), &camera_json(&view.capture.frame, &view.capture.world_from_camera, &view.joints))?;
-        let edges = |e: &[(DVec3, DVec3)]| e.iter().map(|(a, b)| [a.to_array(), b.to_array()]).collect::<Vec<_>>();
+        let edges = |tree: &[DrawnNode]| TreesView::edges(tree).map(|(a, b)| [a, b]).collect::<Vec<_>>();
         trees.push(json!({ "view": name, "start": edges(&view.trees.start), "goal": edges(&view.trees.goal), "result": view.result }));
     }
     write_json(&out.join("trees.json"), &json!(trees))?;
     let found_in = search.views.iter().position(|v| v.result == "found");
-    let path: Vec<[f64; 3]> = found_in.map_or_else(Vec::new, |k| search.views[k].trees.path.iter().map(|p| p.to_array()).collect());
+    let path: Vec<[f64; 3]> = found_in.map_or_else(Vec::new, |k| search.views[k].trees.path.clone());
     let result = json!({
         "node": attempt.node,
         "found": attempt.found,

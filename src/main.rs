@@ -34,6 +34,28 @@ struct WindowArgs {
         /// Window size in pixels.
         #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
         size: (u32, u32),
+        /// Rendering quality: `low` turns off shadows and multisampling (for software
+        /// rendering). It never changes simulation results.
+        #[arg(long, value_enum, default_value = "high")]
+        quality: Quality,
+}
+
+/// `--quality`: how the viewer renders.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+enum Quality {
+    High,
+    Low,
+}
+
+#[cfg(feature = "viewer")]
+impl From<Quality> for pomona::viewer::Quality {
+    fn from(q: Quality) -> Self {
+        match q {
+            Quality::High => pomona::viewer::Quality::High,
+            Quality::Low => pomona::viewer::Quality::Low,
+        }
+    }
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -65,6 +87,9 @@ enum Command {
         /// Scene file.
         #[arg(default_value = "scenes/lab.ron")]
         scene: PathBuf,
+        /// Fast-forward through this many simulated seconds first (the same ticks, unrendered).
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        from: f64,
         #[command(flatten)]
         window: WindowArgs,
         #[command(flatten)]
@@ -93,10 +118,22 @@ enum Command {
         #[command(flatten)]
         episode: EpisodeArgs,
     },
-    /// Edit a scene interactively.
+    /// Edit a scene. The editor's window is not in this build; these edits run from the
+    /// command line, each checked as the loader checks a file.
     Edit {
         /// Scene file.
         scene: PathBuf,
+        /// Grow the procedural tree and hang procedural apples from seeds derived from N, as
+        /// `run --tree-seed N` does (bench seed N's tree).
+        #[arg(long, value_name = "N")]
+        tree_seed: Option<u64>,
+        /// Turn the procedural tree and apples into explicit branches, leaves and apples (the
+        /// same ones), to edit piece by piece.
+        #[arg(long)]
+        bake: bool,
+        /// Write the edited scene here (the file's leading comment is kept).
+        #[arg(long)]
+        save: Option<PathBuf>,
     },
     /// Play a recording in the viewer, or re-simulate and check it with --verify.
     Replay {
@@ -255,15 +292,36 @@ impl From<SceneError> for Failure {
     }
 }
 
-fn not_yet(what: &str) -> Failure {
-    Failure { message: format!("pomona {what}: not yet available in this build"), status: 2 }
+/// `pomona edit`: the edits asked for, in order (reseed, then bake), then the save.
+fn edit_scene(path: &Path, tree_seed: Option<u64>, bake: bool, save: Option<&Path>) -> Result<ExitCode, Failure> {
+    use pomona::scene::edit::{Edit, SceneEditor};
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| Failure::from(SceneError::Io { file: file.clone(), source }))?;
+    let mut editor = SceneEditor::open(&text, &file, &default_assets_dir())?;
+    let mut edits = Vec::new();
+    if let Some(seed) = tree_seed {
+        edits.push(Edit::Reseed { tree: pomona::rng::derive_seed(seed, "scene.tree"), apples: Some(pomona::rng::derive_seed(seed, "scene.apples")) });
+    }
+    if bake {
+        edits.push(Edit::Bake);
+    }
+    let Some(out) = save.filter(|_| !edits.is_empty()) else {
+        return Err(Failure { message: "pomona edit: the editor window is not yet available in this build; edit from the command line with --tree-seed N and/or --bake, and --save OUT.ron".into(), status: 2 });
+    };
+    for edit in &edits {
+        editor.apply(edit).map_err(|e| Failure { message: e.to_string(), status: 2 })?;
+    }
+    std::fs::write(out, editor.to_ron()).map_err(|e| Failure { message: format!("{}: cannot write the scene: {e}", out.display()), status: 1 })?;
+    eprintln!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::View {
         scene: PathBuf::from("scenes/lab.ron"),
-        window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800) },
+        from: 0.0,
+        window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800), quality: Quality::High },
         episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None },
     });
     match execute(command) {
@@ -290,9 +348,12 @@ fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, 
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
     match command {
-        Command::View { scene, window, episode } => {
+        Command::View { scene, from, window, episode } => {
+            if !(0.0..=86_400.0).contains(&from) {
+                return Err(Failure { message: format!("--from {from}: must be between 0 and 86400 simulated seconds"), status: 2 });
+            }
             let scene = load_episode(&scene, &episode)?;
-            let view = ViewRequest::window(window);
+            let view = ViewRequest { from_s: from, ..ViewRequest::window(window) };
             open_viewer(scene, episode.options(), view)
         }
         Command::Run { scene, headless, json, record, events, profile, episode } => {
@@ -301,12 +362,12 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             }
             let scene = load_episode(&scene, &episode)?;
             if !headless {
-                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), report_at_end: Some(json), record };
+                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), quality: Quality::High, from_s: 0.0, report_at_end: Some(json), record };
                 return open_viewer(scene, episode.options(), view);
             }
             run_headless(scene, episode.options(), HeadlessOutputs { json, events: events.as_deref(), record: record.as_deref(), profile })
         }
-        Command::Edit { .. } => Err(not_yet("edit")),
+        Command::Edit { scene, tree_seed, bake, save } => edit_scene(&scene, tree_seed, bake, save.as_deref()),
         Command::Replay { file, export: Some(out), .. } => export_replay(&file, &out),
         Command::Replay { file, verify: true, .. } => verify_replay(&file),
         Command::Replay { file, at, window, .. } => play_replay(&file, at, ViewRequest::window(window)),
@@ -584,7 +645,7 @@ fn open_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<pom
     if let Some(problem) = display_problem() {
         return Err(Failure { message: format!("cannot play the recording: {problem} (pomona replay FILE --verify needs no window)"), status: 1 });
     }
-    let ok = run_playback(scene, options, timeline, at, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, report_at_end: None, record: None });
+    let ok = run_playback(scene, options, timeline, at, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), from_s: 0.0, report_at_end: None, record: None });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
@@ -612,6 +673,9 @@ struct ViewRequest {
     screenshot: Option<PathBuf>,
     frames: u32,
     size: (u32, u32),
+    quality: Quality,
+    /// Simulated seconds to fast-forward through first.
+    from_s: f64,
     /// `pomona run` in a window: report at the end (JSON or summary) and close.
     report_at_end: Option<bool>,
     /// `pomona run --record` in a window.
@@ -621,7 +685,7 @@ struct ViewRequest {
 impl ViewRequest {
     /// A window as the command line asks for it, with no report or recording.
     fn window(w: WindowArgs) -> Self {
-        Self { screenshot: w.screenshot, frames: w.frames, size: w.size, report_at_end: None, record: None }
+        Self { screenshot: w.screenshot, frames: w.frames, size: w.size, quality: w.quality, from_s: 0.0, report_at_end: None, record: None }
     }
 }
 
@@ -635,7 +699,7 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
         eprintln!("no window: {problem}; running the episode headless instead");
         return run_headless(scene, options, HeadlessOutputs { json: view.report_at_end.unwrap_or(false), record: view.record.as_deref(), ..Default::default() });
     }
-    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, report_at_end: view.report_at_end, record: view.record });
+    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), from_s: view.from_s, report_at_end: view.report_at_end, record: view.record });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 

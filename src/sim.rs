@@ -240,8 +240,8 @@ pub enum Event {
     /// The search arm's state machine changed state.
     SearchState { from: String, to: String },
     /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):
-    /// `found`, or why not.
-    HpircView { node: usize, view: usize, iterations: usize, result: String },
+    /// `found`, or why not; the nodes the view added to both trees, and the path found.
+    HpircView { node: usize, view: usize, iterations: usize, result: String, trees: crate::planning::hpirc::TreeGrowth },
     /// S drew poses to look at the apple node from (Algorithm 4): how many, how many would see
     /// it, how many S may take, and why the others were refused.
     HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<crate::fsm::PoseRefused, usize> },

@@ -84,12 +84,30 @@ fn a_missing_scene_file_is_exit_status_2() {
 }
 
 #[test]
-fn commands_of_later_issues_say_so() {
-    for args in [&["edit", "scenes/lab.ron"][..]] {
-        let out = pomona(args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"), "{args:?}");
+fn the_editor_window_is_refused_but_a_bench_tree_bakes_and_runs_as_the_procedural_one() {
+    let out = pomona(&["edit", "scenes/lab.ron"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"));
+    // Bench seed 3's orchard tree, baked into explicit branches, leaves and apples.
+    let baked = std::env::temp_dir().join(format!("pomona-baked-{}.ron", std::process::id()));
+    let out = pomona(&["edit", "scenes/orchard.ron", "--tree-seed", "3", "--bake", "--save", baked.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&baked).unwrap();
+    assert!(text.starts_with("// A procedural orchard tree") && text.contains("Explicit(") && !text.contains("Procedural("));
+    let report = |args: &[&str]| -> serde_json::Value {
+        let out = pomona(&[&["run", "--headless", "--json", "--max-sim-time", "30"], args].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (procedural, explicit) = (report(&["scenes/orchard.ron", "--tree-seed", "3"]), report(&[baked.to_str().unwrap()]));
+    for key in ["apples_total", "apples_in_reach", "apples_picked", "apples_detected_red", "apples_detected_blue", "path_length_m", "collisions", "ticks", "apples"] {
+        assert_eq!(procedural[key], explicit[key], "{key}");
     }
+    let _ = std::fs::remove_file(&baked);
+    // A baked scene has no seed left to change.
+    let out = pomona(&["edit", "scenes/lab.ron", "--tree-seed", "1", "--save", "/dev/null"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("explicit"), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 #[test]

@@ -14,6 +14,11 @@ static XVFB: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Runs pomona under Xvfb with `args` and `--screenshot FILE` (`name` tells the file apart), and
 /// returns the screenshot's RGB pixels, after checking it is 640×400 and not blank or flat.
 fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
+    screenshot_sized(name, args, (640, 400))
+}
+
+/// As [`screenshot`], in a window of `size`.
+fn screenshot_sized(name: &str, args: &[&str], size: (u32, u32)) -> Vec<[u8; 3]> {
     let has_xvfb = Command::new("sh").args(["-c", "command -v xvfb-run"]).output().is_ok_and(|o| o.status.success());
     assert!(has_xvfb, "xvfb-run is needed for the viewer test: apt-get install xvfb mesa-vulkan-drivers");
     let shot = std::env::temp_dir().join(format!("pomona-{name}-{}.png", std::process::id()));
@@ -23,7 +28,7 @@ fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
         .arg(env!("CARGO_BIN_EXE_pomona"))
         .args(args)
-        .args(["--size", "640x400", "--frames", "30", "--screenshot"])
+        .args(["--size", &format!("{}x{}", size.0, size.1), "--frames", "30", "--screenshot"])
         .arg(&shot)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
@@ -33,7 +38,7 @@ fn screenshot(name: &str, args: &[&str]) -> Vec<[u8; 3]> {
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width, info.height), (640, 400));
+    assert_eq!((info.width, info.height), size);
     let channels = info.line_size / info.width as usize;
     let pixels: Vec<[u8; 3]> = buf[..info.buffer_size()].chunks(channels).map(|p| [p[0], p[1], p[2]]).collect();
     let distinct: HashSet<[u8; 3]> = pixels.iter().copied().collect();
@@ -52,6 +57,23 @@ fn viewer_screenshot_shows_the_scene() {
     let pixels = screenshot("view", &["view", "scenes/lab.ron"]);
     let red = apple_red(&pixels);
     assert!(red > 20, "no apple-red pixels ({red})");
+}
+
+/// S's found path, drawn magenta.
+fn path_magenta(pixels: &[[u8; 3]]) -> usize {
+    pixels.iter().filter(|p| p[0] > 200 && p[1] < 90 && p[2] > 180).count()
+}
+
+#[test]
+fn mid_harvest_the_viewer_draws_the_path_hpirc_found_and_the_control_panel() {
+    // The lab (seed 1): S's trees join apple C at t = 41.2 s; at 45 s they and the path are drawn.
+    let size = (960, 600);
+    let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--quality", "low"], size);
+    let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--quality", "low", "--from", "45"], size);
+    assert!(path_magenta(&middle) > 60 + path_magenta(&start), "magenta: {} at the start, {} at 45 s", path_magenta(&start), path_magenta(&middle));
+    // The control panel: egui's dark window, bottom left.
+    let dark = |pixels: &[[u8; 3]]| pixels.iter().enumerate().filter(|(i, p)| i % 960 < 250 && i / 960 > 300 && p.iter().all(|&c| c < 40)).count();
+    assert!(dark(&middle) > 10_000, "no control panel: {} dark pixels", dark(&middle));
 }
 
 #[test]

@@ -34,8 +34,8 @@ pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: D
         .collect()
 }
 
-/// `role`'s camera frame from where it stands, with the robot's own geometry masked out. S's
-/// frames are also kept in [`SearchFrames`].
+/// `role`'s camera frame from where it stands, with the robot's own geometry masked out. The
+/// frame is also kept in [`SearchFrames`].
 pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     let mut shot = capture(world, role, None);
     let bin = world.resource::<CurrentScene>().0.spec.bin.clone();
@@ -43,20 +43,26 @@ pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
     let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();
     log(world, Event::Frame { camera: role.name(), frame: shot.index, detections });
-    if role == ArmRole::Search {
-        let mut frames = world.resource_mut::<SearchFrames>();
-        if frames.0.len() == SEARCH_FRAMES_KEPT {
-            frames.0.remove(0);
-        }
-        frames.0.push(shot.clone());
+    let mut frames = world.resource_mut::<SearchFrames>();
+    if frames.0.iter().filter(|f| f.role == role).count() == SEARCH_FRAMES_KEPT {
+        let oldest = frames.0.iter().position(|f| f.role == role).expect("counted above");
+        frames.0.remove(oldest);
     }
+    frames.0.push(shot.clone());
     shot
 }
 
-/// How many of S's latest frames S keeps to certify its own moves.
+/// The last frame `role`'s camera took (what the viewer's panels show), if any.
+pub fn last_frame(world: &World, role: ArmRole) -> Option<&Capture> {
+    world.get_resource::<SearchFrames>()?.0.iter().rev().find(|f| f.role == role)
+}
+
+/// How many of each arm's latest frames S keeps to certify its own moves.
 const SEARCH_FRAMES_KEPT: usize = 12;
 
-/// S's latest frames, oldest first: the space they show free is where S may move.
+/// Both arms' latest frames, oldest first: the space they show free is where S may move. G's
+/// frames see the alley in front of the tree, where S's trailing links go, which S's own camera,
+/// ahead of them, never does.
 #[derive(Resource, Debug, Default)]
 pub(super) struct SearchFrames(pub Vec<Capture>);
 

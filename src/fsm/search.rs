@@ -26,7 +26,7 @@ use crate::graph::{Certificate, Corridor, NodeKind, NodeOutcome, Provenance};
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free, track};
 use crate::planning::free_space::{DepthView, pixels_within};
-use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, Search, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
@@ -72,21 +72,13 @@ impl SearchState {
     }
 }
 
-/// S's trees as drawn by the viewer: edges (child, parent) of τa and τb, and the path found.
-#[derive(Clone, Debug, Default)]
-pub struct TreeSnapshot {
-    pub start: Vec<(DVec3, DVec3)>,
-    pub goal: Vec<(DVec3, DVec3)>,
-    pub path: Vec<DVec3>,
-}
-
 /// One view HPIRC grew in, kept with the apple's search for `pomona hpirc`'s export: S's frame
 /// and joints there, both trees after the view's iterations, and what came of it.
 #[derive(Clone, Debug)]
 pub struct ViewRecord {
     pub capture: Capture,
     pub joints: Vec<f64>,
-    pub trees: TreeSnapshot,
+    pub trees: TreesView,
     pub result: String,
 }
 
@@ -141,8 +133,8 @@ pub struct SearchArm {
     facts: Option<ArmFacts>,
     pub target: Option<NodeIndex>,
     search: Search,
-    /// Ranked poses still to try from the current draw: camera pose and S's joints there.
-    candidates: Vec<(DAffine3, Vec<f64>)>,
+    /// Ranked camera poses still to try from the current draw, the next last.
+    candidates: Vec<DAffine3>,
     /// Draws made for the target (a pose grown in, or a draw with no accepted pose, uses one of J).
     draws: u32,
     looks: usize,
@@ -150,6 +142,8 @@ pub struct SearchArm {
     /// The last frame S took at a pose, and the certificate each view grown in gives its edges.
     shot: Option<Capture>,
     certificates: Vec<Certificate>,
+    /// S's joints when the candidates were drawn (the draw checked their moves from there).
+    drawn_from: Vec<f64>,
     /// A path found and G's joints at its way-points, to commit.
     found: Option<(Found, Vec<Vec<f64>>)>,
     /// CPU time spent on the target so far, seconds.
@@ -158,7 +152,9 @@ pub struct SearchArm {
     found_any: bool,
     /// One entry per apple HPIRC was run for, in order.
     pub attempts: Vec<Attempt>,
-    pub trees: TreeSnapshot,
+    /// The trees of the apple S last grew them for (kept, for the viewer, until it grows them
+    /// for another), as its views' `hpirc_view` events record them: apple node, trees.
+    pub trees: (Option<usize>, TreesView),
     /// The current apple's views and problem, for the export.
     pub views: Vec<ViewRecord>,
     pub problem: Option<ProblemRecord>,
@@ -252,7 +248,6 @@ fn watch(world: &mut World) {
     s.found = None;
     s.found_any = false;
     s.cpu_s = 0.0;
-    s.trees = TreeSnapshot::default();
     s.views.clear();
     s.problem = None;
     set(world, SearchState::Position);
@@ -281,17 +276,30 @@ fn position(world: &mut World) {
         let started = thread_cpu_seconds();
         let candidates = draw(world, target);
         world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
+        let q = arm(world, ArmRole::Search).q.clone();
         let mut s = world.resource_mut::<SearchArm>();
         s.draws += 1;
-        s.candidates = candidates;
-        s.candidates.reverse();
+        s.drawn_from = q;
+        s.candidates = candidates.into_iter().rev().collect();
         if s.candidates.is_empty() {
             return;
         }
     }
-    let Some((_, q)) = world.resource_mut::<SearchArm>().candidates.pop() else { return };
-    if move_search(world, &q) {
-        world.resource_mut::<SearchArm>().moving = true;
+    let Some(pose) = world.resource_mut::<SearchArm>().candidates.pop() else { return };
+    // The draw checked each candidate's move from where S stood then. S has moved since (to the
+    // candidates before), and so may G: the move from here is checked again (unchecked, S once
+    // swung its forearm through the canopy on its way to a second candidate). If it is refused
+    // there, S goes back to where it drew, when that move is allowed too, and tries again.
+    let here = arm(world, ArmRole::Search).q.clone();
+    let drawn_from = world.resource::<SearchArm>().drawn_from.clone();
+    match search_pose_allowed(world, &pose) {
+        Ok(q) => {
+            if move_search(world, &q) {
+                world.resource_mut::<SearchArm>().moving = true;
+            }
+        }
+        Err(_) if here != drawn_from && search_move_seen_free(world, &drawn_from) && move_search(world, &drawn_from) => world.resource_mut::<SearchArm>().candidates.push(pose),
+        Err(_) => {}
     }
 }
 
@@ -346,7 +354,7 @@ pub(super) fn c_roots(world: &mut World) -> Vec<Root> {
 /// POSITION_SEARCH_ARM's candidates: perturbed poses of S's camera, ranked by the graph nodes
 /// they would see, and of those, in order, the first [`LOOKS_PER_DRAW`] that S reaches and may
 /// move to.
-fn draw(world: &mut World, target: NodeIndex) -> Vec<(DAffine3, Vec<f64>)> {
+fn draw(world: &mut World, target: NodeIndex) -> Vec<DAffine3> {
     let scene = world.resource::<CurrentScene>().0.clone();
     let spec = scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms");
     let intrinsics = Intrinsics::from_spec(&spec.camera);
@@ -367,7 +375,7 @@ fn draw(world: &mut World, target: NodeIndex) -> Vec<(DAffine3, Vec<f64>)> {
             break;
         }
         match search_pose_allowed(world, &pose) {
-            Ok(q) => out.push((pose, q)),
+            Ok(_) => out.push(pose),
             Err(why) => *refused.entry(why).or_insert(0) += 1,
         }
     }
@@ -472,12 +480,15 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
 }
 
 /// Whether S's joint move from where it stands to `goal` may be made, from S's own frames
-/// ([`SearchFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled joint state:
+/// and G's ([`SearchFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled
+/// joint state:
 /// - every ball of its hand (camera and wrist, from its URDF) lies where the hand has been,
 ///   or in the camera's blind near field as it stands now (nearer than its least range: where
 ///   the hand itself is), or passes CHECK_VISIBLE in one of the frames;
 /// - no ball of the rest of its arm is seen occupied in a frame. An eye-in-hand camera never
 ///   sees its own arm, which trails it: that part is exploration, as G's scan is, not a claim.
+///   (Holding it to the hand's rule refuses nearly every pose: the wrist and forearm sit behind
+///   S's camera, where no frame, S's or G's, looks.)
 ///
 /// G's arm, in those frames, blocks like anything else.
 pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
@@ -494,7 +505,7 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         let s = arm(world, ArmRole::Search);
         (s.q.clone(), s.world_from_camera)
     };
-    let near_field = frames.last().map_or(0.0, |f| f.range.min as f64);
+    let near_field = frames.iter().rev().find(|f| f.role == ArmRole::Search).map_or(0.0, |f| f.range.min as f64);
     let camera_from_world = camera.inverse();
     let in_near_field = |c: DVec3| {
         let p = camera_from_world.transform_point3(c);
@@ -503,8 +514,8 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     let hand_ok = |c: DVec3, r: f64| swept.iter().any(|&(s, rs)| rs >= r && s.distance(c) <= SWEPT_TOLERANCE_M + (rs - r)) || in_near_field(c) || seen_free(&views, c, r);
     let arm_ok = |c: DVec3, r: f64| !views.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
     let free = joint_path(&q, goal).iter().all(|qi| {
-        let (links, hand_balls) = search_balls(world, &hand, qi);
-        hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && links.iter().all(|&(c, r)| arm_ok(c, r))
+        let (link_balls, hand_balls) = search_balls(world, &hand, qi);
+        hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(views);
     world.resource_mut::<super::look::SearchFrames>().0 = frames;
@@ -592,12 +603,20 @@ fn grow_here(world: &mut World) {
         Some(volume) => {
             let space = InImage { view: depth_view(&shot), shell, volume, hand: &hand_balls, rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation), step };
             let mut s = world.resource_mut::<SearchArm>();
+            let before = s.search.sizes();
             let result = s.search.grow_in(&space, goal, &roots, params, &mut rng);
-            s.trees = snapshot(&s.search, result.as_ref().ok());
-            result
+            (result.clone(), s.search.growth(before, result.as_ref().ok()))
         }
-        None => Err(NoPath::NoRoot),
+        None => (Err(NoPath::NoRoot), TreeGrowth::default()),
     };
+    let (result, growth) = result;
+    {
+        let mut s = world.resource_mut::<SearchArm>();
+        if s.trees.0 != Some(target.index()) {
+            s.trees = (Some(target.index()), TreesView::default());
+        }
+        s.trees.1.grow(&growth);
+    }
     world.resource_mut::<SearchArm>().rng = Some(rng);
     let tick = world.resource::<SimClock>().tick;
     let certificate = Certificate { camera: ArmRole::Search.name().to_owned(), frame: shot.index, tick, world_from_camera: shot.world_from_camera };
@@ -617,7 +636,7 @@ fn grow_here(world: &mut World) {
         (Err(_), Err(why)) => format!("NoGoal: no approach free ({why})"),
         (Err(e), Ok(_)) => e.clone(),
     };
-    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome.clone() });
+    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome.clone(), trees: growth });
     let joints = arm(world, ArmRole::Search).q.clone();
     let scene_camera = &scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms").camera;
     let problem = ProblemRecord {
@@ -636,7 +655,7 @@ fn grow_here(world: &mut World) {
     };
     {
         let mut s = world.resource_mut::<SearchArm>();
-        let trees = s.trees.clone();
+        let trees = s.trees.1.clone();
         s.views.push(ViewRecord { capture: shot, joints, trees, result: outcome });
         s.problem = Some(problem);
     }
@@ -806,14 +825,6 @@ fn finish_target(world: &mut World, failure: Option<&str>) {
     log(world, Event::Hpirc { attempt: attempt.clone() });
     world.resource_mut::<SearchArm>().attempts.push(attempt);
     set(world, SearchState::Watch);
-}
-
-/// Both trees' edges and the path, for the viewer.
-fn snapshot(search: &Search, found: Option<&Found>) -> TreeSnapshot {
-    let edges = |tree: &Option<(crate::planning::rrt::Tree<DVec3, 3>, Vec<usize>)>| -> Vec<(DVec3, DVec3)> {
-        tree.as_ref().map_or_else(Vec::new, |(t, _)| t.parents().iter().enumerate().filter_map(|(i, p)| p.map(|p| (t.states()[i], t.states()[p]))).collect())
-    };
-    TreeSnapshot { start: edges(&search.start), goal: edges(&search.goal_tree), path: found.map_or_else(Vec::new, |f| f.waypoints.iter().map(|w| w.0).collect()) }
 }
 
 /// This thread's CPU time, seconds: planning time is computation, not wall time.

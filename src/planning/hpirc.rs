@@ -363,6 +363,50 @@ pub struct Found {
     pub iterations: usize,
 }
 
+/// A tree node as recorded and drawn: its position, rounded to 0.1 mm (it is for looking at;
+/// the planner keeps its own), and its parent's index (none for a root).
+pub type DrawnNode = ([f64; 3], Option<usize>);
+
+/// The nodes one view appended to a tree: the index of the first, then the nodes in order.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GrownNodes {
+    pub from: usize,
+    pub nodes: Vec<DrawnNode>,
+}
+
+/// What one view added to S's trees (the `hpirc_view` event carries it): τa's and τb's new
+/// nodes, and the path if the view found one.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TreeGrowth {
+    pub start: GrownNodes,
+    pub goal: GrownNodes,
+    pub path: Vec<[f64; 3]>,
+}
+
+/// One apple's trees as its views grew them, rebuilt from [`TreeGrowth`]s: what the viewer, a
+/// replay and an export draw (Figs. 10–11).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TreesView {
+    pub start: Vec<DrawnNode>,
+    pub goal: Vec<DrawnNode>,
+    pub path: Vec<[f64; 3]>,
+}
+
+impl TreesView {
+    pub fn grow(&mut self, growth: &TreeGrowth) {
+        for (tree, grown) in [(&mut self.start, &growth.start), (&mut self.goal, &growth.goal)] {
+            tree.truncate(grown.from);
+            tree.extend_from_slice(&grown.nodes);
+        }
+        self.path.clone_from(&growth.path);
+    }
+
+    /// A tree's edges, child to parent.
+    pub fn edges(tree: &[DrawnNode]) -> impl Iterator<Item = ([f64; 3], [f64; 3])> + '_ {
+        tree.iter().filter_map(|(p, parent)| parent.and_then(|i| tree.get(i)).map(|q| (*p, q.0)))
+    }
+}
+
 /// One blue apple's search: the goal, both trees across views, and the budget spent.
 #[derive(Default)]
 pub struct Search {
@@ -392,6 +436,27 @@ pub enum NoPath {
 }
 
 impl Search {
+    /// Nodes in τa and τb so far.
+    pub fn sizes(&self) -> (usize, usize) {
+        let len = |t: &Option<(Tree<DVec3, 3>, Vec<usize>)>| t.as_ref().map_or(0, |(t, _)| t.len());
+        (len(&self.start), len(&self.goal_tree))
+    }
+
+    /// What the trees grew since they had `before` nodes (from [`Search::sizes`]), with the path
+    /// `found`.
+    pub fn growth(&self, before: (usize, usize), found: Option<&Found>) -> TreeGrowth {
+        let round = |p: DVec3| (p * 1e4).round().to_array().map(|c| c / 1e4);
+        let grown = |t: &Option<(Tree<DVec3, 3>, Vec<usize>)>, from: usize| GrownNodes {
+            from,
+            nodes: t.as_ref().map_or_else(Vec::new, |(t, _)| (from..t.len()).map(|i| (round(t.states()[i]), t.parents()[i])).collect()),
+        };
+        TreeGrowth {
+            start: grown(&self.start, before.0),
+            goal: grown(&self.goal_tree, before.1),
+            path: found.map_or_else(Vec::new, |f| f.waypoints.iter().map(|w| round(w.0)).collect()),
+        }
+    }
+
     /// Grows the search in one more view, `space` (whose rotation is the goal's, once there is
     /// one): τb's root if it has none yet and `goal` is free here, C's nodes that are free
     /// here as new roots of τa, then at most `params.max_iterations` iterations.
@@ -598,15 +663,35 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let params = Params { epsilon: 0.05, max_iterations: 200 };
         let first = InImage { view: view(&blocked), shell: shell(), volume, hand: &hand, rotation: DMat3::IDENTITY, step: 0.01 };
+        let mut drawn = TreesView::default();
+        let before = search.sizes();
         assert_eq!(search.grow_in(&first, Some(goal), &roots, params, &mut rng), Err(NoPath::BudgetExhausted));
+        drawn.grow(&search.growth(before, None));
         let grown = search.start.as_ref().unwrap().0.len();
         assert!(grown > 1, "τa grew in the first view");
         let second = InImage { view: view(&open), ..first };
+        let before = search.sizes();
         let found = search.grow_in(&second, Some(goal), &roots, params, &mut rng).unwrap();
+        let growth = search.growth(before, Some(&found));
+        assert_eq!(growth.start.from, grown, "the second view's record holds only its own nodes");
+        drawn.grow(&growth);
         assert_eq!(search.views, 2);
         for pair in found.waypoints.windows(2) {
             let certifier = if pair[1].1 == 0 { &first } else { &second };
             assert!(certifier.motion_free(&pair[0].0, &pair[1].0), "{pair:?} not free in its view");
         }
+        // The views' records rebuild both trees, to 0.1 mm, and the path.
+        for ((tree, _), view) in [(search.start.as_ref().unwrap(), &drawn.start), (search.goal_tree.as_ref().unwrap(), &drawn.goal)] {
+            assert_eq!(tree.len(), view.len());
+            for (i, (p, parent)) in view.iter().enumerate() {
+                assert!(tree.states()[i].distance(DVec3::from(*p)) <= 1e-4 && tree.parents()[i] == *parent, "node {i}");
+            }
+        }
+        assert_eq!(TreesView::edges(&drawn.start).count(), tree_edges(&search.start));
+        assert_eq!(drawn.path.len(), found.waypoints.len());
+    }
+
+    fn tree_edges(tree: &Option<(Tree<DVec3, 3>, Vec<usize>)>) -> usize {
+        tree.as_ref().unwrap().0.parents().iter().filter(|p| p.is_some()).count()
     }
 }

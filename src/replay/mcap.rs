@@ -5,8 +5,8 @@
 //!   each apple (`apple/<i>`) in `world`, at 10 Hz of simulated time and at the last tick;
 //! - `/scene` (`foxglove.SceneUpdate`): at the start, the tree, leaves, bin, ground and
 //!   pedestals in `world`, and the arms' links and the apples, each locked to its frame;
-//! - `/graph` (`foxglove.SceneUpdate`): the harvest graph whenever it changed: red, blue and
-//!   green nodes, connectivity and visibility edges;
+//! - `/graph` (`foxglove.SceneUpdate`): the harvest graph and S's trees whenever they changed:
+//!   red, blue and green nodes, connectivity and visibility edges; τa, τb and the path found;
 //! - `/grasp/color`, `/grasp/depth`, `/search/color`, `/search/depth` (`foxglove.RawImage`):
 //!   every frame an arm took, rendered again from the recorded poses with the frame's own noise:
 //!   the images the arms sensed (`rgb8`, and `16UC1` millimetres as in `depth.png`);
@@ -22,6 +22,7 @@ use glam::{DAffine3, DQuat, DVec3};
 use serde_json::{Value, json};
 
 use super::timeline::GraphView;
+use crate::planning::hpirc::TreesView;
 use super::{Recording, TickRecord};
 use crate::robot::kinematics::{ArmKinematics, link_poses};
 use crate::robot::model::LinkGeometry;
@@ -342,7 +343,7 @@ fn scene_update(tick: u64, dt: f64, parts: &[Part], arms: &ArmPoser) -> Value {
     json!({"deletions": [], "entities": entities})
 }
 
-/// The graph as Foxglove primitives: nodes as spheres, edges as lines.
+/// The graph as Foxglove primitives: nodes as spheres, edges as lines; and S's trees.
 fn graph_update(graph: &GraphView, tick: u64, dt: f64) -> Value {
     let colour = |kind: &str| match kind {
         "red_apple" => [0.9, 0.1, 0.1],
@@ -364,7 +365,17 @@ fn graph_update(graph: &GraphView, tick: u64, dt: f64) -> Value {
         let points = [vec3(DVec3::from(pa.1)), vec3(DVec3::from(pb.1))];
         prims.push(("lines", json!({"type": 2, "pose": pose_json(DVec3::ZERO, DQuat::IDENTITY), "thickness": 3.0, "scale_invariant": true, "points": points, "color": rgba(c, 1.0), "colors": [], "indices": []})));
     }
-    json!({"deletions": [], "entities": [entity(tick, dt, "graph".into(), "world".into(), false, prims)]})
+    // S's trees as line lists (τa orange, τb cyan), the path found as a magenta strip.
+    let mut trees: Vec<(&str, Value)> = Vec::new();
+    if let Some((_, view)) = &graph.trees {
+        let line = |kind: u8, points: Vec<Value>, c: [f32; 3]| ("lines", json!({"type": kind, "pose": pose_json(DVec3::ZERO, DQuat::IDENTITY), "thickness": 1.5, "scale_invariant": true, "points": points, "color": rgba(c, 0.8), "colors": [], "indices": []}));
+        for (tree, c) in [(&view.start, [1.0, 0.55, 0.1]), (&view.goal, [0.1, 0.85, 0.95])] {
+            let points = TreesView::edges(tree).flat_map(|(a, b)| [vec3(DVec3::from(a)), vec3(DVec3::from(b))]).collect();
+            trees.push(line(2, points, c));
+        }
+        trees.push(line(0, view.path.iter().map(|p| vec3(DVec3::from(*p))).collect(), [0.95, 0.2, 0.9]));
+    }
+    json!({"deletions": [], "entities": [entity(tick, dt, "graph".into(), "world".into(), false, prims), entity(tick, dt, "search_trees".into(), "world".into(), false, trees)]})
 }
 
 /// Standard base64 (RFC 4648, with padding): how JSON carries a RawImage's bytes.

@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use serde_json::Value;
 
 use super::{ArmRecord, Recording};
+use crate::planning::hpirc::{TreeGrowth, TreesView};
 
 /// Ticks between keyframes: two simulated seconds.
 pub const KEYFRAME_TICKS: usize = 120;
@@ -16,11 +17,13 @@ pub const KEYFRAME_TICKS: usize = 120;
 pub type ApplePose = ([f32; 3], [f32; 4]);
 
 /// The harvest graph as the events build it: node → (kind, position), and (a, b) → (edge kind,
-/// provenance).
+/// provenance); and S's trees.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct GraphView {
     pub nodes: BTreeMap<u64, (String, [f64; 3])>,
     pub edges: BTreeMap<(u64, u64), (String, String)>,
+    /// S's trees for the apple node it grew them for last, until it takes up another.
+    pub trees: Option<(u64, TreesView)>,
 }
 
 impl GraphView {
@@ -47,6 +50,17 @@ impl GraphView {
                         node.0 = "red_apple".into();
                     }
                     self.edges.insert((a, b), (kind.to_owned(), provenance));
+                    return true;
+                }
+            }
+            Some("hpirc_view") => {
+                let growth = field("trees").and_then(|t| serde_json::from_value::<TreeGrowth>(t.clone()).ok());
+                if let (Some(n), Some(growth)) = (field("node").and_then(Value::as_u64), growth) {
+                    let trees = match &mut self.trees {
+                        Some((node, trees)) if *node == n => trees,
+                        other => &mut other.insert((n, TreesView::default())).1,
+                    };
+                    trees.grow(&growth);
                     return true;
                 }
             }
@@ -181,6 +195,7 @@ fn apply(tick: &super::TickRecord, apples: &mut [ApplePose], graph: &mut GraphVi
 mod tests {
     use super::super::{BodyRecord, Header, TickRecord};
     use super::*;
+    use crate::planning::hpirc::GrownNodes;
     use serde_json::json;
 
     fn recording(n: u64) -> Recording {
@@ -190,6 +205,11 @@ mod tests {
                 let mut events = vec![];
                 if t == 5 {
                     events.push(json!({"event": "node", "node": 1, "kind": "blue_apple", "position": [0.0, 0.0, 1.0]}));
+                }
+                if t == 200 || t == 260 {
+                    let from = if t == 200 { 0 } else { 2 };
+                    let growth = TreeGrowth { start: GrownNodes { from, nodes: vec![([t as f64, 0.0, 0.0], from.checked_sub(1)), ([t as f64, 1.0, 0.0], Some(from))] }, ..TreeGrowth::default() };
+                    events.push(json!({"event": "hpirc_view", "node": 1, "view": from / 2, "trees": growth}));
                 }
                 if t == 300 {
                     events.push(json!({"event": "edge", "a": 0, "b": 1, "kind": "visibility", "provenance": "approach certified (hpirc)"}));
@@ -224,6 +244,10 @@ mod tests {
         assert_eq!(timeline.moment(400).unwrap().picked, 1);
         assert_eq!(timeline.moment(5000).unwrap().index, 999, "clamped to the end");
         assert_eq!(timeline.moment(4).unwrap().graph.nodes.len(), 0);
+        // Both views' nodes, in one tree: the second view's root hangs from the first's leaf.
+        let (node, trees) = m.graph.trees.clone().unwrap();
+        assert_eq!((node, trees.start.len(), TreesView::edges(&trees.start).count()), (1, 4, 3));
+        assert!(timeline.moment(230).unwrap().graph.trees.unwrap().1.start.len() == 2);
     }
 
     #[test]

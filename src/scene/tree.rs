@@ -6,9 +6,10 @@
 //! its end into two or three children (length × 0.55–0.7, radius × 0.7, 25–50° off the parent,
 //! random roll), down to `branching_depth` levels. Branch ends are kept inside the crown ellipsoid
 //! (`crown_width` × `crown_depth` × the height above the trunk), and the tree is hedged like a
-//! trained fruiting wall: a branch that crosses one of the four vertical faces of the
+//! trained fruiting wall: a branch whose wood would cross one of the four vertical faces of the
 //! `crown_width` × `crown_depth` box is headed back to it (its children grow from the cut), and
-//! leaves beyond a face are trimmed, so no wood stands in the alley where the arms work. Leaves cluster along the last two levels. Apples hang on short stems below
+//! leaves whose centre is beyond a face are trimmed, so no wood stands in the alley where the
+//! arms work. Leaves cluster along the last two levels. Apples hang on short stems below
 //! random points of the thinner branches, never intersecting wood or each other.
 //! Everything is drawn from one ChaCha8 stream seeded by the tree's own seed, so the same parameters
 //! give the same tree bit for bit.
@@ -108,20 +109,22 @@ impl Hedge {
         Hedge { min: params.base.truncate() - half, max: params.base.truncate() + half }
     }
 
-    fn contains(&self, p: DVec3) -> bool {
+    /// Whether `p` lies at least `inset` inside every face (a branch of radius `inset` whose axis
+    /// ends there keeps its wood inside the box).
+    fn contains(&self, p: DVec3, inset: f64) -> bool {
         let p = p.truncate();
-        p.cmpge(self.min).all() && p.cmple(self.max).all()
+        p.cmpge(self.min + inset).all() && p.cmple(self.max - inset).all()
     }
 
-    /// Where the segment from `inside` to `outside` crosses a face.
-    fn cut(&self, inside: DVec3, outside: DVec3) -> DVec3 {
+    /// Where the segment from `inside` to `outside` comes to `inset` from a face.
+    fn cut(&self, inside: DVec3, outside: DVec3, inset: f64) -> DVec3 {
         let (a, d) = (inside.truncate(), (outside - inside).truncate());
         let mut t: f64 = 1.0;
         for axis in 0..2 {
             if d[axis] > 0.0 {
-                t = t.min((self.max[axis] - a[axis]) / d[axis]);
+                t = t.min((self.max[axis] - inset - a[axis]) / d[axis]);
             } else if d[axis] < 0.0 {
-                t = t.min((self.min[axis] - a[axis]) / d[axis]);
+                t = t.min((self.min[axis] + inset - a[axis]) / d[axis]);
             }
         }
         inside.lerp(outside, t.clamp(0.0, 1.0))
@@ -210,9 +213,9 @@ impl Grower<'_> {
         for s in 0..SEGMENTS {
             let r0 = radius * (1.0 - (1.0 - taper) * s as f64 / SEGMENTS as f64);
             let mut next = p + d * seg_len;
-            let headed = !self.hedge.contains(next);
+            let headed = !self.hedge.contains(next, r0);
             if headed {
-                next = self.hedge.cut(p, next);
+                next = self.hedge.cut(p, next, r0);
                 if next.distance(p) < MIN_SEGMENT_M {
                     return (s > 0).then_some(p);
                 }
@@ -242,7 +245,7 @@ impl Grower<'_> {
             let out = tilt(axis, std::f64::consts::FRAC_PI_2, around);
             let size = self.params.leaf_size * self.rng.random_range(0.8..1.2);
             let center = a.lerp(b, t) + out * (radius + size * 0.6);
-            if !self.hedge.contains(center) {
+            if !self.hedge.contains(center, 0.0) {
                 continue;
             }
             // One past the most a scene may hold is enough for `SceneGeometry::build` to refuse
@@ -326,9 +329,11 @@ mod tests {
             let p = TreeParams { seed, ..TreeParams::default() };
             let t = generate_tree(&p);
             let half = glam::DVec2::new(p.crown_width, p.crown_depth) / 2.0 + 1e-9;
-            let inside = |q: DVec3| ((q - p.base).truncate().abs() - half).max_element() <= 0.0;
-            assert!(t.branches.iter().all(|b| inside(b.a) && inside(b.b)), "seed {seed}");
-            assert!(t.leaves.iter().all(|l| inside(l.center)), "seed {seed}");
+            // The wood, not only the axis: a capsule lies within the box when both its ends lie
+            // its radius inside.
+            let inside = |q: DVec3, r: f64| ((q - p.base).truncate().abs() - half).max_element() <= -r;
+            assert!(t.branches.iter().all(|b| inside(b.a, b.radius - 1e-9) && inside(b.b, b.radius - 1e-9)), "seed {seed}");
+            assert!(t.leaves.iter().all(|l| inside(l.center, 0.0)), "seed {seed}");
             assert!(t.branches.len() > 60, "seed {seed}: {} branches", t.branches.len());
         }
     }

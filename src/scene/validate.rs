@@ -292,11 +292,15 @@ fn apple_name(apple: &AppleSpec, index: usize) -> String {
     }
 }
 
-/// Hand-placed apples must not sit inside wood or inside each other (5 mm of touching is allowed).
+/// Hand-placed apples must not sit below the ground, inside wood or inside each other (5 mm of
+/// touching is allowed).
 fn check_apples_clear(geometry: &SceneGeometry) -> Check {
     const TOLERANCE: f64 = 0.005;
     for (i, apple) in geometry.apples.iter().enumerate() {
         let at = [Field("apples"), Index(i), Field("position")];
+        if apple.position.z - apple.radius < -TOLERANCE {
+            return Err(issue(&at, format!("{} is below the ground: its lowest point is at z = {:.3} m", apple_name(apple, i), apple.position.z - apple.radius)));
+        }
         for (j, b) in geometry.branches.iter().enumerate() {
             let d = distance_to_segment(apple.position, b.a, b.b);
             if d < b.radius + apple.radius - TOLERANCE {

@@ -6,7 +6,7 @@ use bevy::prelude::*;
 use crate::sim::CurrentScene;
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Startup, spawn_camera_and_light).add_systems(Update, orbit);
+    app.add_systems(Startup, spawn_camera_and_light).add_systems(Update, orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)));
 }
 
 /// Where the camera looks and from how far; Z is up.
@@ -27,16 +27,17 @@ impl OrbitCamera {
     }
 }
 
-fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>) {
+fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>, quality: Res<super::Quality>) {
     // Frame the arms and the tree, from behind and above the arms.
     let scene = &scene.0;
     let mut points: Vec<Vec3> = scene.spec.arms.iter().map(|a| a.base.position.as_vec3()).collect();
     points.extend(scene.geometry.branches.iter().flat_map(|b| [b.a.as_vec3(), b.b.as_vec3()]));
     let (lo, hi) = points.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let orbit = OrbitCamera { focus: (lo + hi) / 2.0, distance: ((hi - lo).length() * 1.25).max(3.4), yaw: -1.85, pitch: 0.35 };
-    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+    let low = *quality == super::Quality::Low;
+    commands.spawn((Camera3d::default(), orbit.transform(), orbit, if low { Msaa::Off } else { Msaa::Sample4 }));
     commands.spawn((
-        DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: true, ..default() },
+        DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: !low, ..default() },
         Transform::from_xyz(1.0, -2.0, 4.0).looking_at(Vec3::ZERO, Vec3::Z),
     ));
 }

@@ -7,12 +7,20 @@
 
 use bevy::prelude::*;
 
+use super::controls::Overlays;
 use crate::fsm::{Harvester, SearchArm};
 use crate::graph::{AppleNode, EdgeKind, NodeKind};
+use crate::planning::hpirc::TreesView;
 use crate::sim::Graph;
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Update, (draw_graph, draw_search_trees));
+    app.add_systems(Startup, draw_on_top).add_systems(Update, (draw_graph.run_if(|o: Res<Overlays>| o.graph), draw_search_trees.run_if(|o: Res<Overlays>| o.trees)));
+}
+
+/// Overlays stay readable against the tree: gizmos are drawn over the scene's geometry.
+fn draw_on_top(mut store: ResMut<GizmoConfigStore>) {
+    let (config, _) = store.config_mut::<DefaultGizmoConfigGroup>();
+    config.depth_bias = -1.0;
 }
 
 const RED: Color = Color::srgb(0.95, 0.1, 0.1);
@@ -52,16 +60,21 @@ const CYAN: Color = Color::srgb(0.1, 0.85, 0.95);
 const MAGENTA: Color = Color::srgb(0.95, 0.2, 0.9);
 
 fn draw_search_trees(search: Res<SearchArm>, mut gizmos: Gizmos) {
-    let trees = &search.trees;
-    for (edges, colour) in [(&trees.start, ORANGE.with_alpha(0.6)), (&trees.goal, CYAN.with_alpha(0.6))] {
-        for (a, b) in edges {
-            gizmos.line(a.as_vec3(), b.as_vec3(), colour);
+    draw_trees(&search.trees.1, &mut gizmos);
+}
+
+/// S's trees (τa orange, τb cyan) and the path found (magenta), as in Figs. 10–11.
+pub(super) fn draw_trees(trees: &TreesView, gizmos: &mut Gizmos) {
+    let point = |p: [f64; 3]| Vec3::from_array(p.map(|c| c as f32));
+    for (tree, colour) in [(&trees.start, ORANGE.with_alpha(0.6)), (&trees.goal, CYAN.with_alpha(0.6))] {
+        for (a, b) in TreesView::edges(tree) {
+            gizmos.line(point(a), point(b), colour);
         }
     }
     for w in trees.path.windows(2) {
-        gizmos.line(w[0].as_vec3(), w[1].as_vec3(), MAGENTA);
+        gizmos.line(point(w[0]), point(w[1]), MAGENTA);
     }
     for p in &trees.path {
-        gizmos.sphere(Isometry3d::from_translation(p.as_vec3()), 0.01, MAGENTA);
+        gizmos.sphere(Isometry3d::from_translation(point(*p)), 0.01, MAGENTA);
     }
 }

@@ -2,9 +2,11 @@
 //! and input. Nothing here changes the simulation.
 
 mod camera;
+mod controls;
 mod feeds;
 mod graph;
 mod hud;
+mod overlays;
 mod parts;
 mod playback;
 mod screenshot;
@@ -31,6 +33,19 @@ pub struct ViewOptions {
     pub report_at_end: Option<bool>,
     /// Record the run and write the recording here when it ends (with `report_at_end`).
     pub record: Option<PathBuf>,
+    pub quality: Quality,
+    /// Fast-forward through this many simulated seconds first.
+    pub from_s: f64,
+}
+
+/// How the viewer renders. Never changes simulation results.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Quality {
+    /// Shadows and 4× multisampling.
+    #[default]
+    High,
+    /// No shadows, no multisampling: for software rendering (lavapipe).
+    Low,
 }
 
 /// Drawing and input on top of `SimPlugin`.
@@ -40,9 +55,11 @@ pub struct ViewerPlugin {
 
 impl Plugin for ViewerPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
+        app.insert_resource(self.options.quality)
+            .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin));
+            .add_plugins(bevy_egui::EguiPlugin::default())
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s), overlays::plugin));
         if let Some(path) = &self.options.screenshot {
             app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
         }
@@ -121,6 +138,8 @@ pub fn run_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<
         .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
         .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
         .insert_resource(playback::Player::new(timeline, at))
+        .insert_resource(view.quality)
+        .add_plugins(bevy_egui::EguiPlugin::default())
         .add_plugins((parts::plugin, camera::plugin, feeds::plugin, playback::plugin));
     if let Some(path) = &view.screenshot {
         app.add_plugins(screenshot::plugin(path.clone(), view.frames));

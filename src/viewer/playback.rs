@@ -4,7 +4,8 @@
 //! camera panels render the recorded poses.
 //!
 //! Keys: Space play/pause; Right/Left one tick (with Shift one second); Up/Down speed ×2/÷2;
-//! Home/End; P, H, C, S the next pick, HPIRC attempt, contact, state change.
+//! Home/End; P, H, C, S the next pick, HPIRC attempt, contact, state change. The timeline at the
+//! bottom is a slider to drag, with the same buttons.
 
 use std::sync::Arc;
 
@@ -41,7 +42,48 @@ impl Player {
 pub(super) struct Shown(pub Option<Moment>);
 
 pub(super) fn plugin(app: &mut App) {
-    app.init_resource::<Shown>().add_systems(Update, (controls, advance, show, place_links).chain()).add_systems(Update, (draw_graph, update_hud).after(show)).add_systems(Startup, spawn_hud);
+    app.init_resource::<Shown>()
+        .add_systems(Update, (controls, advance, show, place_links).chain())
+        .add_systems(Update, (draw_graph, update_hud).after(show))
+        .add_systems(Startup, spawn_hud)
+        .add_systems(bevy_egui::EguiPrimaryContextPass, timeline_panel);
+}
+
+/// The timeline as a slider to drag, with the play and jump buttons.
+fn timeline_panel(mut contexts: bevy_egui::EguiContexts, mut player: ResMut<Player>) -> Result {
+    use bevy_egui::egui;
+    let ctx = contexts.ctx_mut()?;
+    let last = player.timeline.len().saturating_sub(1);
+    let width = ctx.content_rect().width() - 24.0;
+    egui::Window::new("timeline").title_bar(false).resizable(false).anchor(egui::Align2::CENTER_BOTTOM, [0.0, -8.0]).fixed_size([width, 24.0]).show(ctx, |ui| {
+        ui.horizontal(|ui| {
+            if ui.button(if player.playing { "pause" } else { "play" }).clicked() {
+                player.playing = !player.playing;
+            }
+            let mut at = player.at;
+            ui.spacing_mut().slider_width = (width - 420.0).max(100.0);
+            if ui.add(egui::Slider::new(&mut at, 0..=last).text("tick")).changed() {
+                player.at = at;
+            }
+            for (kind, what) in [("grasp", "pick"), ("hpirc", "HPIRC"), ("contact", "contact"), ("state", "state")] {
+                if ui.button(format!("next {what}")).clicked() {
+                    jump(&mut player, kind, what);
+                }
+            }
+        });
+    });
+    Ok(())
+}
+
+/// Moves to the next tick with an event of `kind`, and says so.
+fn jump(player: &mut Player, kind: &str, what: &str) {
+    match player.timeline.next_event(player.at, kind) {
+        Some(k) => {
+            player.at = k;
+            player.note = format!("next {what}: tick {}", player.timeline.recording.ticks[k].tick);
+        }
+        None => player.note = format!("no {what} after this"),
+    }
 }
 
 fn controls(keys: Res<ButtonInput<KeyCode>>, mut player: ResMut<Player>) {
@@ -70,13 +112,7 @@ fn controls(keys: Res<ButtonInput<KeyCode>>, mut player: ResMut<Player>) {
     }
     for (key, kind, what) in [(KeyCode::KeyP, "grasp", "pick"), (KeyCode::KeyH, "hpirc", "HPIRC attempt"), (KeyCode::KeyC, "contact", "contact"), (KeyCode::KeyS, "state", "state change")] {
         if keys.just_pressed(key) {
-            match player.timeline.next_event(player.at, kind) {
-                Some(k) => {
-                    player.at = k;
-                    player.note = format!("next {what}: tick {}", player.timeline.recording.ticks[k].tick);
-                }
-                None => player.note = format!("no {what} after this"),
-            }
+            jump(&mut player, kind, what);
         }
     }
 }
@@ -137,7 +173,7 @@ const BLUE: Color = Color::srgb(0.15, 0.35, 1.0);
 const GREEN: Color = Color::srgb(0.1, 0.85, 0.2);
 
 /// The graph of the moment: nodes coloured as in the paper, connectivity edges green,
-/// visibility edges red.
+/// visibility edges red; S's trees as the live viewer draws them.
 fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
     let Some(moment) = &shown.0 else { return };
     let graph = &moment.graph;
@@ -153,6 +189,9 @@ fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
             _ => GREEN,
         };
         gizmos.sphere(Isometry3d::from_translation(Vec3::from_array(p.map(|v| v as f32))), 0.02, colour);
+    }
+    if let Some((_, trees)) = &graph.trees {
+        super::graph::draw_trees(trees, &mut gizmos);
     }
 }
 
