@@ -1,16 +1,74 @@
-//! A free orbit camera: left-drag orbits, right- or middle-drag pans, the wheel zooms.
+//! A free orbit camera: left-drag orbits, right- or middle-drag pans, the wheel zooms. Keys 1 and
+//! 2 look through G's and S's camera instead (following it as the arm moves); R goes back to the
+//! orbit as it was at the start.
 
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
 
+use crate::scene::ArmRole;
 use crate::sim::CurrentScene;
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Startup, spawn_camera_and_light).add_systems(Update, orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)));
+    app.init_resource::<ViewFrom>().add_systems(Startup, spawn_camera_and_light).add_systems(
+        Update,
+        (choose_view, orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)).run_if(|v: Res<ViewFrom>| *v == ViewFrom::Orbit), follow_arm).chain(),
+    );
+}
+
+/// What the 3D view looks from.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) enum ViewFrom {
+    #[default]
+    Orbit,
+    /// Through an arm's camera, as it moves.
+    Arm(ArmRole),
+}
+
+impl ViewFrom {
+    /// From `--look-through`: `grasp`, `search`, or the orbit.
+    pub(super) fn named(arm: Option<&str>) -> Self {
+        match arm {
+            Some("grasp") => ViewFrom::Arm(ArmRole::Grasp),
+            Some("search") => ViewFrom::Arm(ArmRole::Search),
+            _ => ViewFrom::Orbit,
+        }
+    }
+}
+
+/// The orbit the view starts from, which R goes back to.
+#[derive(Component, Clone, Debug)]
+struct HomeOrbit(OrbitCamera);
+
+fn choose_view(keys: Res<ButtonInput<KeyCode>>, mut from: ResMut<ViewFrom>, mut cameras: Query<(&mut OrbitCamera, &HomeOrbit, &mut Transform)>) {
+    if keys.just_pressed(KeyCode::Digit1) {
+        *from = ViewFrom::Arm(ArmRole::Grasp);
+    }
+    if keys.just_pressed(KeyCode::Digit2) {
+        *from = ViewFrom::Arm(ArmRole::Search);
+    }
+    if keys.just_pressed(KeyCode::KeyR) {
+        *from = ViewFrom::Orbit;
+        for (mut cam, home, mut transform) in &mut cameras {
+            *cam = home.0.clone();
+            *transform = cam.transform();
+        }
+    }
+}
+
+/// Puts the view where the chosen arm's camera is. The camera's optical frame looks along +Z
+/// with +Y down; a Bevy camera looks along −Z with +Y up: a half turn about X between them.
+fn follow_arm(from: Res<ViewFrom>, arms: Query<&crate::robot::Arm>, mut cameras: Query<&mut Transform, With<OrbitCamera>>) {
+    let ViewFrom::Arm(role) = *from else { return };
+    let Some(arm) = arms.iter().find(|a| a.role == role) else { return };
+    let (_, rotation, translation) = arm.world_from_camera.to_scale_rotation_translation();
+    for mut transform in &mut cameras {
+        transform.translation = translation.as_vec3();
+        transform.rotation = rotation.as_quat() * Quat::from_rotation_x(std::f32::consts::PI);
+    }
 }
 
 /// Where the camera looks and from how far; Z is up.
-#[derive(Component, Debug)]
+#[derive(Component, Clone, Debug)]
 pub struct OrbitCamera {
     pub focus: Vec3,
     pub distance: f32,
@@ -35,7 +93,7 @@ fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>, qual
     let (lo, hi) = points.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let orbit = OrbitCamera { focus: (lo + hi) / 2.0, distance: ((hi - lo).length() * 1.25).max(3.4), yaw: -1.85, pitch: 0.35 };
     let low = *quality == super::Quality::Low;
-    commands.spawn((Camera3d::default(), orbit.transform(), orbit, if low { Msaa::Off } else { Msaa::Sample4 }));
+    commands.spawn((Camera3d::default(), orbit.transform(), HomeOrbit(orbit.clone()), orbit, if low { Msaa::Off } else { Msaa::Sample4 }));
     commands.spawn((
         DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: !low, ..default() },
         Transform::from_xyz(1.0, -2.0, 4.0).looking_at(Vec3::ZERO, Vec3::Z),

@@ -39,7 +39,7 @@ fn update_hud(
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
     let outcome = status.outcome.map_or("running", |o| o.name());
     let line = format!(
-        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | G {} | S {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom",
+        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | G {} | S {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom | 1/2 G's/S's camera, R reset",
         scene.geometry.apples.len(),
         settings.strategy.name(),
         settings.seed,

@@ -34,6 +34,8 @@ pub struct ViewOptions {
     /// Record the run and write the recording here when it ends (with `report_at_end`).
     pub record: Option<PathBuf>,
     pub quality: Quality,
+    /// `grasp` or `search`: start looking through that arm's camera.
+    pub look_through: Option<String>,
     /// Fast-forward through this many simulated seconds first.
     pub from_s: f64,
 }
@@ -56,6 +58,7 @@ pub struct ViewerPlugin {
 impl Plugin for ViewerPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(self.options.quality)
+            .insert_resource(camera::ViewFrom::named(self.options.look_through.as_deref()))
             .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
             .add_plugins(bevy_egui::EguiPlugin::default())
@@ -139,6 +142,7 @@ pub fn run_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<
         .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
         .insert_resource(playback::Player::new(timeline, at))
         .insert_resource(view.quality)
+        .insert_resource(camera::ViewFrom::named(view.look_through.as_deref()))
         .add_plugins(bevy_egui::EguiPlugin::default())
         .add_plugins((parts::plugin, camera::plugin, feeds::plugin, playback::plugin));
     if let Some(path) = &view.screenshot {
