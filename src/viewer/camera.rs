@@ -11,7 +11,7 @@ use crate::sim::CurrentScene;
 pub(super) fn plugin(app: &mut App) {
     app.init_resource::<ViewFrom>().add_systems(Startup, spawn_camera_and_light).add_systems(
         Update,
-        (choose_view, orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)).run_if(|v: Res<ViewFrom>| *v == ViewFrom::Orbit), follow_arm).chain(),
+        (choose_view.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)).run_if(|v: Res<ViewFrom>| *v == ViewFrom::Orbit), follow_arm).chain(),
     );
 }
 

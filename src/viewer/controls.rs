@@ -21,7 +21,7 @@ pub(super) fn plugin(from_s: f64) -> impl Fn(&mut App) {
         .init_resource::<Overlays>()
         .init_resource::<RateMeter>()
         .add_systems(Startup, let_fast_speeds_through)
-        .add_systems(Update, (keys, pace).chain())
+        .add_systems(Update, (keys.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), pace).chain())
         .add_systems(EguiPrimaryContextPass, panel);
     }
 }

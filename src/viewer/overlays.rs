@@ -66,7 +66,7 @@ fn collect_contacts(log: Res<EventLog>, mut flashes: ResMut<Flashes>, clock: Res
         }
         let at = links.iter().find(|(l, _)| arms.get(l.arm).is_ok_and(|a| a.role.name() == *arm && a.model.links[l.link].name == *link)).map(|(_, t)| t.translation);
         if let Some(at) = at {
-            flashes.lit.push((at, now, *with == "wood"));
+            flashes.lit.push((at, e.tick as f64 * settings.timestep_s, *with == "wood"));
         }
     }
     flashes.seen = log.0.len();

@@ -43,7 +43,7 @@ pub(super) struct Shown(pub Option<Moment>);
 
 pub(super) fn plugin(app: &mut App) {
     app.init_resource::<Shown>()
-        .add_systems(Update, (controls, advance, show, place_links).chain())
+        .add_systems(Update, (controls.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), advance, show, place_links).chain())
         .add_systems(Update, (draw_graph, update_hud).after(show))
         .add_systems(Startup, spawn_hud)
         .add_systems(bevy_egui::EguiPrimaryContextPass, timeline_panel);
