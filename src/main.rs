@@ -41,6 +41,9 @@ struct WindowArgs {
         /// Start looking through this arm's camera instead of the orbit view (keys 1, 2, R).
         #[arg(long, value_name = "ARM", value_parser = ["grasp", "search"])]
         look_through: Option<String>,
+        /// The overlays shown at the start, comma separated (default graph,trees,contacts).
+        #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = ["graph", "trees", "frusta", "contacts", "workspace"])]
+        overlays: Option<Vec<String>>,
 }
 
 /// `--quality`: how the viewer renders.
@@ -324,7 +327,7 @@ fn main() -> ExitCode {
     let command = cli.command.unwrap_or(Command::View {
         scene: PathBuf::from("scenes/lab.ron"),
         from: 0.0,
-        window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800), quality: Quality::High, look_through: None },
+        window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800), quality: Quality::High, look_through: None, overlays: None },
         episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None },
     });
     match execute(command) {
@@ -365,7 +368,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             }
             let scene = load_episode(&scene, &episode)?;
             if !headless {
-                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), quality: Quality::High, look_through: None, from_s: 0.0, report_at_end: Some(json), record };
+                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), quality: Quality::High, look_through: None, overlays: None, from_s: 0.0, report_at_end: Some(json), record };
                 return open_viewer(scene, episode.options(), view);
             }
             run_headless(scene, episode.options(), HeadlessOutputs { json, events: events.as_deref(), record: record.as_deref(), profile })
@@ -648,7 +651,7 @@ fn open_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<pom
     if let Some(problem) = display_problem() {
         return Err(Failure { message: format!("cannot play the recording: {problem} (pomona replay FILE --verify needs no window)"), status: 1 });
     }
-    let ok = run_playback(scene, options, timeline, at, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), look_through: view.look_through, from_s: 0.0, report_at_end: None, record: None });
+    let ok = run_playback(scene, options, timeline, at, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), look_through: view.look_through, overlays: view.overlays, from_s: 0.0, report_at_end: None, record: None });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
@@ -679,6 +682,8 @@ struct ViewRequest {
     quality: Quality,
     /// `grasp` or `search`: start looking through that arm's camera.
     look_through: Option<String>,
+    /// The overlays shown at the start, by name (None: the default set).
+    overlays: Option<Vec<String>>,
     /// Simulated seconds to fast-forward through first.
     from_s: f64,
     /// `pomona run` in a window: report at the end (JSON or summary) and close.
@@ -690,7 +695,7 @@ struct ViewRequest {
 impl ViewRequest {
     /// A window as the command line asks for it, with no report or recording.
     fn window(w: WindowArgs) -> Self {
-        Self { screenshot: w.screenshot, frames: w.frames, size: w.size, quality: w.quality, look_through: w.look_through, from_s: 0.0, report_at_end: None, record: None }
+        Self { screenshot: w.screenshot, frames: w.frames, size: w.size, quality: w.quality, look_through: w.look_through, overlays: w.overlays, from_s: 0.0, report_at_end: None, record: None }
     }
 }
 
@@ -704,7 +709,7 @@ fn open_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewRequest) 
         eprintln!("no window: {problem}; running the episode headless instead");
         return run_headless(scene, options, HeadlessOutputs { json: view.report_at_end.unwrap_or(false), record: view.record.as_deref(), ..Default::default() });
     }
-    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), look_through: view.look_through, from_s: view.from_s, report_at_end: view.report_at_end, record: view.record });
+    let ok = run_viewer(scene, options, ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), look_through: view.look_through, overlays: view.overlays, from_s: view.from_s, report_at_end: view.report_at_end, record: view.record });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 

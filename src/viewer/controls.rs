@@ -13,12 +13,17 @@ use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
 
 use crate::sim::{EpisodeStatus, SimClock, SimSettings, Strategy};
 
-/// `from_s`: simulated seconds to fast-forward through first.
-pub(super) fn plugin(from_s: f64) -> impl Fn(&mut App) {
+/// `from_s`: simulated seconds to fast-forward through first; `overlays`: the ones shown at the
+/// start, by name (None: the default set).
+pub(super) fn plugin(from_s: f64, overlays: Option<Vec<String>>) -> impl Fn(&mut App) {
     move |app: &mut App| {
         let fast_forward_to = (from_s * app.world().resource::<SimSettings>().timestep_s.recip()).round() as u64;
+        let shown = overlays.as_ref().map_or_else(Overlays::default, |names| {
+            let on = |n: &str| names.iter().any(|m| m == n);
+            Overlays { graph: on("graph"), trees: on("trees"), frusta: on("frusta"), contacts: on("contacts"), workspace: on("workspace") }
+        });
         app.insert_resource(Controls { fast_forward_to, ..Controls::default() })
-        .init_resource::<Overlays>()
+        .insert_resource(shown)
         .init_resource::<RateMeter>()
         .add_systems(Startup, let_fast_speeds_through)
         .add_systems(Update, (keys.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), pace).chain())

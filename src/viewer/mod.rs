@@ -36,6 +36,8 @@ pub struct ViewOptions {
     pub quality: Quality,
     /// `grasp` or `search`: start looking through that arm's camera.
     pub look_through: Option<String>,
+    /// The overlays shown at the start, by name (None: the default set).
+    pub overlays: Option<Vec<String>>,
     /// Fast-forward through this many simulated seconds first.
     pub from_s: f64,
 }
@@ -62,7 +64,7 @@ impl Plugin for ViewerPlugin {
             .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
             .add_plugins(bevy_egui::EguiPlugin::default())
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s), overlays::plugin));
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin));
         if let Some(path) = &self.options.screenshot {
             app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
         }
