@@ -35,7 +35,7 @@ pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: D
 }
 
 /// `role`'s camera frame from where it stands, with the robot's own geometry masked out. The
-/// frame is also kept in [`SearchFrames`].
+/// frame is also kept in [`KeptFrames`].
 pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     let mut shot = capture(world, role, None);
     let bin = world.resource::<CurrentScene>().0.spec.bin.clone();
@@ -43,8 +43,8 @@ pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
     let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();
     log(world, Event::Frame { camera: role.name(), frame: shot.index, detections });
-    let mut frames = world.resource_mut::<SearchFrames>();
-    if frames.0.iter().filter(|f| f.role == role).count() == SEARCH_FRAMES_KEPT {
+    let mut frames = world.resource_mut::<KeptFrames>();
+    if frames.0.iter().filter(|f| f.role == role).count() == FRAMES_KEPT {
         let oldest = frames.0.iter().position(|f| f.role == role).expect("counted above");
         frames.0.remove(oldest);
     }
@@ -54,17 +54,17 @@ pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
 
 /// The last frame `role`'s camera took (what the viewer's panels show), if any.
 pub fn last_frame(world: &World, role: ArmRole) -> Option<&Capture> {
-    world.get_resource::<SearchFrames>()?.0.iter().rev().find(|f| f.role == role)
+    world.get_resource::<KeptFrames>()?.0.iter().rev().find(|f| f.role == role)
 }
 
 /// How many of each arm's latest frames S keeps to certify its own moves.
-const SEARCH_FRAMES_KEPT: usize = 12;
+const FRAMES_KEPT: usize = 12;
 
 /// Both arms' latest frames, oldest first: the space they show free is where S may move. G's
 /// frames see the alley in front of the tree, where S's trailing links go, which S's own camera,
 /// ahead of them, never does.
 #[derive(Resource, Debug, Default)]
-pub(super) struct SearchFrames(pub Vec<Capture>);
+pub(super) struct KeptFrames(pub Vec<Capture>);
 
 /// The approach G could take from where it stands to a detection in `shot`, G's own frame,
 /// certified in that frame (its own blob, and the pixels on its sphere, do not block it).

@@ -45,7 +45,7 @@ pub fn plugin(app: &mut App) {
     app.init_state::<HarvestState>()
         .init_resource::<Harvester>()
         .init_resource::<moves::GraspMoves>()
-        .init_resource::<look::SearchFrames>()
+        .init_resource::<look::KeptFrames>()
         .add_plugins((
             initialize::plugin,
             simple_scan::plugin,

@@ -26,7 +26,7 @@ use crate::graph::{Certificate, Corridor, NodeKind, NodeOutcome, Provenance};
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free, track};
 use crate::planning::free_space::{DepthView, pixels_within};
-use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
@@ -152,9 +152,9 @@ pub struct SearchArm {
     found_any: bool,
     /// One entry per apple HPIRC was run for, in order.
     pub attempts: Vec<Attempt>,
-    /// The trees of the apple S last grew them for (kept, for the viewer, until it grows them
-    /// for another), as its views' `hpirc_view` events record them: apple node, trees.
-    pub trees: (Option<usize>, TreesView),
+    /// The trees of the apple S last grew them for, as its views' `hpirc_view` events record
+    /// them (the viewer draws them).
+    pub trees: LatestTrees,
     /// The current apple's views and problem, for the export.
     pub views: Vec<ViewRecord>,
     pub problem: Option<ProblemRecord>,
@@ -480,7 +480,7 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
 }
 
 /// Whether S's joint move from where it stands to `goal` may be made, from S's own frames
-/// and G's ([`SearchFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled
+/// and G's ([`KeptFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled
 /// joint state:
 /// - every ball of its hand (camera and wrist, from its URDF) lies where the hand has been,
 ///   or in the camera's blind near field as it stands now (nearer than its least range: where
@@ -498,7 +498,7 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         let start = search_balls(world, &hand, &q).1;
         world.resource_mut::<SearchSwept>().0 = start;
     }
-    let frames = std::mem::take(&mut world.resource_mut::<super::look::SearchFrames>().0);
+    let frames = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
     let swept = std::mem::take(&mut world.resource_mut::<SearchSwept>().0);
     let views: Vec<DepthView> = frames.iter().map(depth_view).collect();
     let (q, camera) = {
@@ -518,7 +518,7 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(views);
-    world.resource_mut::<super::look::SearchFrames>().0 = frames;
+    world.resource_mut::<super::look::KeptFrames>().0 = frames;
     world.resource_mut::<SearchSwept>().0 = swept;
     free
 }
@@ -610,13 +610,7 @@ fn grow_here(world: &mut World) {
         None => (Err(NoPath::NoRoot), TreeGrowth::default()),
     };
     let (result, growth) = result;
-    {
-        let mut s = world.resource_mut::<SearchArm>();
-        if s.trees.0 != Some(target.index()) {
-            s.trees = (Some(target.index()), TreesView::default());
-        }
-        s.trees.1.grow(&growth);
-    }
+    world.resource_mut::<SearchArm>().trees.grow(target.index(), &growth);
     world.resource_mut::<SearchArm>().rng = Some(rng);
     let tick = world.resource::<SimClock>().tick;
     let certificate = Certificate { camera: ArmRole::Search.name().to_owned(), frame: shot.index, tick, world_from_camera: shot.world_from_camera };
@@ -655,7 +649,7 @@ fn grow_here(world: &mut World) {
     };
     {
         let mut s = world.resource_mut::<SearchArm>();
-        let trees = s.trees.1.clone();
+        let trees = s.trees.view().cloned().unwrap_or_default();
         s.views.push(ViewRecord { capture: shot, joints, trees, result: outcome });
         s.problem = Some(problem);
     }

@@ -407,6 +407,26 @@ impl TreesView {
     }
 }
 
+/// The trees of the apple node they were last grown for, kept (for drawing) until another
+/// apple's are grown: the live viewer's, a replay's and an export's, from the same records.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LatestTrees(pub Option<(usize, TreesView)>);
+
+impl LatestTrees {
+    /// Takes in one view's growth for apple `node`: on its trees, or on fresh ones for another.
+    pub fn grow(&mut self, node: usize, growth: &TreeGrowth) {
+        let trees = match &mut self.0 {
+            Some((n, trees)) if *n == node => trees,
+            other => &mut other.insert((node, TreesView::default())).1,
+        };
+        trees.grow(growth);
+    }
+
+    pub fn view(&self) -> Option<&TreesView> {
+        self.0.as_ref().map(|(_, t)| t)
+    }
+}
+
 /// One blue apple's search: the goal, both trees across views, and the budget spent.
 #[derive(Default)]
 pub struct Search {

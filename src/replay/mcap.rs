@@ -367,7 +367,7 @@ fn graph_update(graph: &GraphView, tick: u64, dt: f64) -> Value {
     }
     // S's trees as line lists (τa orange, τb cyan), the path found as a magenta strip.
     let mut trees: Vec<(&str, Value)> = Vec::new();
-    if let Some((_, view)) = &graph.trees {
+    if let Some(view) = graph.trees.view() {
         let line = |kind: u8, points: Vec<Value>, c: [f32; 3]| ("lines", json!({"type": kind, "pose": pose_json(DVec3::ZERO, DQuat::IDENTITY), "thickness": 1.5, "scale_invariant": true, "points": points, "color": rgba(c, 0.8), "colors": [], "indices": []}));
         for (tree, c) in [(&view.start, [1.0, 0.55, 0.1]), (&view.goal, [0.1, 0.85, 0.95])] {
             let points = TreesView::edges(tree).flat_map(|(a, b)| [vec3(DVec3::from(a)), vec3(DVec3::from(b))]).collect();

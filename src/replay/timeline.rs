@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use serde_json::Value;
 
 use super::{ArmRecord, Recording};
-use crate::planning::hpirc::{TreeGrowth, TreesView};
+use crate::planning::hpirc::{LatestTrees, TreeGrowth};
 
 /// Ticks between keyframes: two simulated seconds.
 pub const KEYFRAME_TICKS: usize = 120;
@@ -22,8 +22,8 @@ pub type ApplePose = ([f32; 3], [f32; 4]);
 pub struct GraphView {
     pub nodes: BTreeMap<u64, (String, [f64; 3])>,
     pub edges: BTreeMap<(u64, u64), (String, String)>,
-    /// S's trees for the apple node it grew them for last, until it takes up another.
-    pub trees: Option<(u64, TreesView)>,
+    /// S's trees for the apple node it grew them for last.
+    pub trees: LatestTrees,
 }
 
 impl GraphView {
@@ -56,11 +56,7 @@ impl GraphView {
             Some("hpirc_view") => {
                 let growth = field("trees").and_then(|t| serde_json::from_value::<TreeGrowth>(t.clone()).ok());
                 if let (Some(n), Some(growth)) = (field("node").and_then(Value::as_u64), growth) {
-                    let trees = match &mut self.trees {
-                        Some((node, trees)) if *node == n => trees,
-                        other => &mut other.insert((n, TreesView::default())).1,
-                    };
-                    trees.grow(&growth);
+                    self.trees.grow(n as usize, &growth);
                     return true;
                 }
             }
@@ -195,7 +191,7 @@ fn apply(tick: &super::TickRecord, apples: &mut [ApplePose], graph: &mut GraphVi
 mod tests {
     use super::super::{BodyRecord, Header, TickRecord};
     use super::*;
-    use crate::planning::hpirc::GrownNodes;
+    use crate::planning::hpirc::{GrownNodes, TreesView};
     use serde_json::json;
 
     fn recording(n: u64) -> Recording {
@@ -245,9 +241,9 @@ mod tests {
         assert_eq!(timeline.moment(5000).unwrap().index, 999, "clamped to the end");
         assert_eq!(timeline.moment(4).unwrap().graph.nodes.len(), 0);
         // Both views' nodes, in one tree: the second view's root hangs from the first's leaf.
-        let (node, trees) = m.graph.trees.clone().unwrap();
+        let (node, trees) = m.graph.trees.0.clone().unwrap();
         assert_eq!((node, trees.start.len(), TreesView::edges(&trees.start).count()), (1, 4, 3));
-        assert!(timeline.moment(230).unwrap().graph.trees.unwrap().1.start.len() == 2);
+        assert!(timeline.moment(230).unwrap().graph.trees.view().unwrap().start.len() == 2);
     }
 
     #[test]

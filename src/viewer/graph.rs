@@ -60,7 +60,9 @@ const CYAN: Color = Color::srgb(0.1, 0.85, 0.95);
 const MAGENTA: Color = Color::srgb(0.95, 0.2, 0.9);
 
 fn draw_search_trees(search: Res<SearchArm>, mut gizmos: Gizmos) {
-    draw_trees(&search.trees.1, &mut gizmos);
+    if let Some(trees) = search.trees.view() {
+        draw_trees(trees, &mut gizmos);
+    }
 }
 
 /// S's trees (τa orange, τb cyan) and the path found (magenta), as in Figs. 10–11.

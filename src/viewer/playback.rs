@@ -190,7 +190,7 @@ fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
         };
         gizmos.sphere(Isometry3d::from_translation(Vec3::from_array(p.map(|v| v as f32))), 0.02, colour);
     }
-    if let Some((_, trees)) = &graph.trees {
+    if let Some(trees) = graph.trees.view() {
         super::graph::draw_trees(trees, &mut gizmos);
     }
 }
