@@ -10,6 +10,7 @@ use crate::graph::{AppleRecord, NodeOutcome};
 use crate::metrics::{Fate, NodeReport};
 use crate::robot::GripperEvent;
 use crate::sim::{CurrentScene, Graph, SimClock, SimSystems};
+use crate::world::hand::{ByHand, InHand};
 use crate::world::{Apple, Fallen, Falling, Held, InBin};
 use glam::DVec3;
 use petgraph::graph::NodeIndex;
@@ -46,7 +47,7 @@ fn check_apple_accounting(
     clock: Res<SimClock>,
     scene: Res<CurrentScene>,
     harvest: Res<crate::world::Harvest>,
-    apples: Query<(Entity, &Apple, &Transform, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Option<&bevy_rapier3d::prelude::ImpulseJoint>)>,
+    apples: Query<(Entity, &Apple, &Transform, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>, Option<&bevy_rapier3d::prelude::ImpulseJoint>)>,
     grippers: Query<&crate::robot::Gripper>,
     mut accounting: ResMut<AppleAccounting>,
 ) {
@@ -56,7 +57,7 @@ fn check_apple_accounting(
     let held_by_grippers: Vec<Entity> = grippers.iter().filter_map(|g| g.holding.map(|h| h.0)).collect();
     let bin = &scene.0.spec.bin;
     let listed = |list: &[(usize, u64)], i: usize| list.iter().filter(|(a, _)| *a == i).count();
-    for (entity, apple, transform, held, in_bin, fallen, falling, stem) in &apples {
+    for (entity, apple, transform, held, in_bin, fallen, falling, in_hand, stem) in &apples {
         let i = apple.index;
         // A cut stem is a joint with no locked axis (see `robot::gripper`).
         let on_stem = stem.is_some_and(|j| !AsRef::<bevy_rapier3d::prelude::GenericJoint>::as_ref(&j.data).locked_axes().is_empty());
@@ -65,15 +66,15 @@ fn check_apple_accounting(
             continue;
         }
         seen[i] += 1;
-        let places = [held, in_bin, fallen, falling].iter().filter(|f| **f).count();
+        let places = [held, in_bin, fallen, falling, in_hand].iter().filter(|f| **f).count();
         if places > 1 {
-            breaches.push(format!("apple {i} is in {places} places at once (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling})"));
+            breaches.push(format!("apple {i} is in {places} places at once (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling}, in a hand {in_hand})"));
         }
         if held != held_by_grippers.contains(&entity) {
             breaches.push(format!("apple {i}: held {held}, but {} gripper holds it", if held { "no" } else { "a" }));
         }
         if on_stem && places > 0 {
-            breaches.push(format!("apple {i} is off its tree (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling}) yet hangs from its stem"));
+            breaches.push(format!("apple {i} is off its tree (held {held}, in bin {in_bin}, fallen {fallen}, falling {falling}, in a hand {in_hand}) yet hangs from its stem"));
         }
         if in_bin != (listed(&harvest.picked, i) == 1) || listed(&harvest.picked, i) > 1 {
             breaches.push(format!("apple {i}: in the bin {in_bin}, listed as picked {} times", listed(&harvest.picked, i)));
@@ -123,19 +124,22 @@ pub enum AppleWhere {
     Fallen,
     /// Let go and still moving.
     Falling,
+    /// In a person's hand (the viewer's sandbox).
+    InHand,
 }
 
 /// Every real apple's whereabouts, in scene order; each apple is in exactly one place.
 pub fn apple_whereabouts(world: &mut World) -> Vec<AppleWhere> {
     let n = world.resource::<CurrentScene>().0.geometry.apples.len();
     let mut out = vec![AppleWhere::OnTree; n];
-    let mut q = world.query::<(&Apple, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>)>();
-    for (apple, held, in_bin, fallen, falling) in q.iter(world) {
-        out[apple.index] = match (held, in_bin, fallen, falling) {
+    let mut q = world.query::<(&Apple, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>)>();
+    for (apple, held, in_bin, fallen, falling, in_hand) in q.iter(world) {
+        out[apple.index] = match (held, in_bin, fallen, falling, in_hand) {
             (true, ..) => AppleWhere::Held,
             (_, true, ..) => AppleWhere::InBin,
-            (_, _, true, _) => AppleWhere::Fallen,
-            (_, _, _, true) => AppleWhere::Falling,
+            (_, _, true, ..) => AppleWhere::Fallen,
+            (_, _, _, true, _) => AppleWhere::Falling,
+            (.., true) => AppleWhere::InHand,
             _ => AppleWhere::OnTree,
         };
     }
@@ -161,6 +165,14 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
             p[a.index] = t.translation.as_dvec3();
         }
         p
+    };
+    let moved_by_hand: Vec<Option<u64>> = {
+        let mut q = world.query::<(&Apple, Option<&ByHand>)>();
+        let mut m = vec![None; scene.geometry.apples.len()];
+        for (a, by_hand) in q.iter(world) {
+            m[a.index] = by_hand.map(|h| h.tick);
+        }
+        m
     };
     let misses = world.resource::<GraspMisses>().0.clone();
     let harvester = world.resource::<Harvester>();
@@ -188,8 +200,10 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
             let nodes = matched[i].clone();
             let fate = match whereabouts[i] {
                 AppleWhere::InBin => (Fate::Picked, "rests in the bin".to_owned()),
+                _ if let Some(tick) = moved_by_hand[i] => (Fate::MovedByHand, format!("a person's hand moved it at tick {tick}")),
                 AppleWhere::Fallen | AppleWhere::Falling => (Fate::DroppedOutsideBin, "let go, it missed the bin".to_owned()),
                 AppleWhere::Held => (Fate::NotAttempted, "still held when the episode ended".to_owned()),
+                AppleWhere::InHand => (Fate::MovedByHand, "in a person's hand when the episode ended".to_owned()),
                 AppleWhere::OnTree if positions[i].distance(scene.geometry.apples[i].position) > KNOCKED_OFF_M => {
                     (Fate::KnockedOff, format!("{:.2} m from where it grew", positions[i].distance(scene.geometry.apples[i].position)))
                 }

@@ -124,8 +124,9 @@ enum Command {
         #[command(flatten)]
         episode: EpisodeArgs,
     },
-    /// Edit a scene. The editor's window is not in this build; these edits run from the
-    /// command line, each checked as the loader checks a file.
+    /// Edit a scene in the editor's window. With --save and --tree-seed or --bake (and no
+    /// --screenshot), make those edits from the command line instead, without a window. Every
+    /// edit is checked as the loader checks a file.
     Edit {
         /// Scene file.
         scene: PathBuf,
@@ -137,9 +138,15 @@ enum Command {
         /// same ones), to edit piece by piece.
         #[arg(long)]
         bake: bool,
-        /// Write the edited scene here (the file's leading comment is kept).
+        /// Write the edited scene here (the file's leading comment is kept); in the window,
+        /// where Save writes (default: the scene file itself).
         #[arg(long)]
         save: Option<PathBuf>,
+        /// Start with this part selected: apple:N, branch:N, leaf:N, or base:grasp|search.
+        #[arg(long, value_name = "PART", value_parser = parse_part)]
+        select: Option<pomona::scene::edit::Part>,
+        #[command(flatten)]
+        window: WindowArgs,
     },
     /// Play a recording in the viewer, or re-simulate and check it with --verify.
     Replay {
@@ -299,7 +306,25 @@ impl From<SceneError> for Failure {
 }
 
 /// `pomona edit`: the edits asked for, in order (reseed, then bake), then the save.
-fn edit_scene(path: &Path, tree_seed: Option<u64>, bake: bool, save: Option<&Path>) -> Result<ExitCode, Failure> {
+/// `--select`: a part of the scene, as `apple:N`, `branch:N`, `leaf:N` or `base:ROLE`.
+fn parse_part(text: &str) -> Result<pomona::scene::edit::Part, String> {
+    use pomona::scene::edit::Part;
+    let (kind, index) = text.split_once(':').ok_or_else(|| format!("{text:?}: expected apple:N, branch:N, leaf:N or base:grasp|search"))?;
+    let number = || index.parse::<usize>().map_err(|_| format!("{text:?}: {index:?} is not a part number"));
+    match kind {
+        "apple" => Ok(Part::Apple(number()?)),
+        "branch" => Ok(Part::Branch(number()?)),
+        "leaf" => Ok(Part::Leaf(number()?)),
+        "base" => match index {
+            "grasp" => Ok(Part::ArmBase(pomona::scene::ArmRole::Grasp)),
+            "search" => Ok(Part::ArmBase(pomona::scene::ArmRole::Search)),
+            _ => Err(format!("{text:?}: the arms are grasp and search")),
+        },
+        _ => Err(format!("{text:?}: expected apple:N, branch:N, leaf:N or base:grasp|search")),
+    }
+}
+
+fn edit_scene(path: &Path, tree_seed: Option<u64>, bake: bool, save: Option<&Path>, select: Option<pomona::scene::edit::Part>, window: WindowArgs) -> Result<ExitCode, Failure> {
     use pomona::scene::edit::{Edit, SceneEditor};
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| Failure::from(SceneError::Io { file: file.clone(), source }))?;
@@ -311,15 +336,34 @@ fn edit_scene(path: &Path, tree_seed: Option<u64>, bake: bool, save: Option<&Pat
     if bake {
         edits.push(Edit::Bake);
     }
-    let Some(out) = save.filter(|_| !edits.is_empty()) else {
-        return Err(Failure { message: "pomona edit: the editor window is not yet available in this build; edit from the command line with --tree-seed N and/or --bake, and --save OUT.ron".into(), status: 2 });
-    };
     for edit in &edits {
         editor.apply(edit).map_err(|e| Failure { message: e.to_string(), status: 2 })?;
     }
-    std::fs::write(out, editor.to_ron()).map_err(|e| Failure { message: format!("{}: cannot write the scene: {e}", out.display()), status: 1 })?;
-    eprintln!("wrote {}", out.display());
-    Ok(ExitCode::SUCCESS)
+    match save {
+        // Edits from the command line: no window.
+        Some(out) if !edits.is_empty() && window.screenshot.is_none() => {
+            editor.save(out).map_err(|e| Failure { message: format!("{}: cannot write the scene: {e}", out.display()), status: 1 })?;
+            eprintln!("wrote {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        _ => open_editor(editor, save.unwrap_or(path).to_owned(), select, ViewRequest::window(window)),
+    }
+}
+
+#[cfg(feature = "viewer")]
+fn open_editor(editor: pomona::scene::edit::SceneEditor, save_to: PathBuf, select: Option<pomona::scene::edit::Part>, view: ViewRequest) -> Result<ExitCode, Failure> {
+    use pomona::viewer::{ViewOptions, display_problem, run_editor};
+    if let Some(problem) = display_problem() {
+        return Err(Failure { message: format!("pomona edit: cannot open the editor's window: {problem} (edit from the command line with --tree-seed N and/or --bake, and --save OUT.ron)"), status: 1 });
+    }
+    let options = ViewOptions { screenshot: view.screenshot, frames: view.frames, size: view.size, quality: view.quality.into(), look_through: None, overlays: None, from_s: 0.0, report_at_end: None, record: None };
+    let ok = run_editor(editor, save_to, select, options)?;
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+#[cfg(not(feature = "viewer"))]
+fn open_editor(_: pomona::scene::edit::SceneEditor, _: PathBuf, _: Option<pomona::scene::edit::Part>, _: ViewRequest) -> Result<ExitCode, Failure> {
+    Err(Failure { message: "pomona edit: this build has no window (built without the `viewer` feature); edit from the command line with --tree-seed N and/or --bake, and --save OUT.ron".into(), status: 2 })
 }
 
 fn main() -> ExitCode {
@@ -373,7 +417,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             }
             run_headless(scene, episode.options(), HeadlessOutputs { json, events: events.as_deref(), record: record.as_deref(), profile })
         }
-        Command::Edit { scene, tree_seed, bake, save } => edit_scene(&scene, tree_seed, bake, save.as_deref()),
+        Command::Edit { scene, tree_seed, bake, save, select, window } => edit_scene(&scene, tree_seed, bake, save.as_deref(), select, window),
         Command::Replay { file, export: Some(out), .. } => export_replay(&file, &out),
         Command::Replay { file, verify: true, .. } => verify_replay(&file),
         Command::Replay { file, at, window, .. } => play_replay(&file, at, ViewRequest::window(window)),

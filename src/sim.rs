@@ -237,6 +237,9 @@ pub enum Event {
     Release { node: usize },
     /// An apple came to rest in the bin (picked) or elsewhere (fallen).
     Rest { apple: usize, in_bin: bool },
+    /// A person's hand in the viewer moved an apple (scene index): `taken`, `let go` or
+    /// `knocked off`.
+    Hand { apple: usize, action: &'static str },
     /// The search arm's state machine changed state.
     SearchState { from: String, to: String },
     /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):

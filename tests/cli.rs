@@ -84,10 +84,13 @@ fn a_missing_scene_file_is_exit_status_2() {
 }
 
 #[test]
-fn the_editor_window_is_refused_but_a_bench_tree_bakes_and_runs_as_the_procedural_one() {
+fn without_a_display_the_editor_says_why_but_a_bench_tree_bakes_and_runs_as_the_procedural_one() {
     let out = pomona(&["edit", "scenes/lab.ron"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot open the editor's window: no display"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = pomona(&["edit", "scenes/lab.ron", "--select", "twig:1"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not yet available"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected apple:N, branch:N, leaf:N or base:grasp|search"), "{}", String::from_utf8_lossy(&out.stderr));
     // Bench seed 3's orchard tree, baked into explicit branches, leaves and apples.
     let baked = std::env::temp_dir().join(format!("pomona-baked-{}.ron", std::process::id()));
     let out = pomona(&["edit", "scenes/orchard.ron", "--tree-seed", "3", "--bake", "--save", baked.to_str().unwrap()]);

@@ -77,6 +77,26 @@ fn mid_harvest_the_viewer_draws_the_path_hpirc_found_and_the_control_panel() {
 }
 
 #[test]
+fn the_editor_draws_the_scene_and_the_selection_with_its_gizmo() {
+    let size = (960, 600);
+    let plain = screenshot_sized("edit", &["edit", "scenes/lab.ron", "--quality", "low"], size);
+    let selected = screenshot_sized("edit-selected", &["edit", "scenes/lab.ron", "--quality", "low", "--select", "base:search"], size);
+    assert!(apple_red(&plain) > 20, "no apple-red pixels ({})", apple_red(&plain));
+    // The gizmo's arrows (bright red, green and blue) and the selection's yellow ring.
+    let count = |pixels: &[[u8; 3]], f: fn(&[u8; 3]) -> bool| pixels.iter().filter(|p| f(p)).count();
+    let green: fn(&[u8; 3]) -> bool = |p| p[1] > 200 && p[0] < 120 && p[2] < 120;
+    let blue: fn(&[u8; 3]) -> bool = |p| p[2] > 200 && p[0] < 110 && p[1] < 160;
+    let yellow: fn(&[u8; 3]) -> bool = |p| p[0] > 220 && p[1] > 200 && p[2] < 90;
+    for (name, colour) in [("green", green), ("blue", blue), ("yellow", yellow)] {
+        let (without, with) = (count(&plain, colour), count(&selected, colour));
+        assert!(with > without + 30, "{name}: {without} pixels without a selection, {with} with one");
+    }
+    // The edit panel: egui's dark window, top left.
+    let dark = selected.iter().enumerate().filter(|(i, p)| i % 960 < 300 && i / 960 < 200 && p.iter().all(|&c| c < 40)).count();
+    assert!(dark > 10_000, "no edit panel: {dark} dark pixels");
+}
+
+#[test]
 fn a_replay_shows_the_recorded_moment_it_is_scrubbed_to() {
     // Bright green in the 3D view (left of the camera panels, below the text): the graph's
     // position nodes and edges (leaves are darker).

@@ -8,7 +8,7 @@ use glam::{DQuat, DVec3};
 use petgraph::graph::NodeIndex;
 
 use super::{Harvester, arm, log, tick};
-use crate::graph::{Certificate, Corridor, NodeOutcome, Provenance};
+use crate::graph::{Certificate, Corridor, NodeOutcome, Provenance, Sighting};
 use crate::motion::grasp::reachable_grasp;
 use crate::planning::approach::{Hand, NoApproach, plan_approach, seen_in_the_way};
 use crate::planning::free_space::{DepthView, pixels_within};
@@ -174,6 +174,7 @@ pub(super) fn grasp_looks(world: &mut World, arrived_by: Provenance) -> (NodeInd
     }
     world.resource_mut::<Harvester>().grasp_node = Some(here);
     let mut uncertified = Vec::new();
+    let tick = tick(world);
     for d in &shot.detections {
         if !in_grasp_space(world, d.center, d.radius) {
             continue;
@@ -183,6 +184,8 @@ pub(super) fn grasp_looks(world: &mut World, arrived_by: Provenance) -> (NodeInd
         let mut graph = world.resource_mut::<Graph>();
         let known = graph.find_apple(d.center, d.radius);
         let n = graph.grasp_sees_apple(here, d.center, d.radius, approach.as_ref().ok().cloned());
+        let seen = sighting(tick, &shot, d);
+        graph.note_sighting(n, seen);
         if let Err(e) = &approach
             && let Some(record) = graph.apple_record_mut(n)
         {
@@ -266,6 +269,12 @@ pub(super) fn move_looks_clear(world: &mut World, role: ArmRole, shot: &Capture,
     })
 }
 
+/// What the graph keeps of frame `shot`, taken at `tick`, showing `d`: for the viewer's inspector
+/// and the reports.
+pub(super) fn sighting(tick: u64, shot: &Capture, d: &Detection) -> Sighting {
+    Sighting { camera: shot.role.name().to_owned(), frame: shot.index, tick, from: shot.world_from_camera.translation, center: d.center }
+}
+
 /// S looks: blue nodes for apples in G's space that nobody has seen yet.
 pub(super) fn search_looks(world: &mut World) -> Capture {
     let shot = look(world, ArmRole::Search);
@@ -276,6 +285,7 @@ pub(super) fn search_looks(world: &mut World) -> Capture {
 /// What S makes of its frame `shot`: blue nodes for apples in G's space nobody has seen yet;
 /// known apples are refined.
 pub(super) fn search_saw(world: &mut World, shot: &Capture) {
+    let tick = tick(world);
     for d in &shot.detections {
         if !in_grasp_space(world, d.center, d.radius) {
             continue;
@@ -283,6 +293,7 @@ pub(super) fn search_saw(world: &mut World, shot: &Capture) {
         let mut graph = world.resource_mut::<Graph>();
         let known = graph.find_apple(d.center, d.radius);
         let n = graph.search_sees_apple(d.center, d.radius);
+        graph.note_sighting(n, sighting(tick, shot, d));
         if known.is_none() {
             log(world, Event::Node { node: n.index(), kind: "blue_apple", position: d.center.to_array() });
         }

@@ -94,6 +94,8 @@ fn reach(world: &mut World) {
                 let Some(d) = nearest(&shot.detections, expected, expected_radius).cloned() else {
                     return finish(world, target, NodeOutcome::Gone);
                 };
+                let seen = super::look::sighting(world.resource::<crate::sim::SimClock>().tick, &shot, &d);
+                world.resource_mut::<Graph>().note_sighting(target, seen);
                 certify_approach(world, &shot, &d).or_else(|e| stored.ok_or(e)).map(|c| (d.center, d.radius, c))
             };
             match confirmed {

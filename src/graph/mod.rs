@@ -48,6 +48,19 @@ pub enum NodeOutcome {
     HpircFailed { views: usize, iterations: usize, reason: String },
 }
 
+impl std::fmt::Display for NodeOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NodeOutcome::Released => f.write_str("released over the bin"),
+            NodeOutcome::Gone => f.write_str("gone: G looked where it was and did not find it"),
+            NodeOutcome::Unreachable { reason } => write!(f, "unreachable: {reason}"),
+            NodeOutcome::NoCertifiedApproach { reason } => write!(f, "no certified approach: {reason}"),
+            NodeOutcome::GraspMissed { attempts } => write!(f, "the gripper closed on nothing {attempts} times"),
+            NodeOutcome::HpircFailed { views, iterations, reason } => write!(f, "HPIRC found no path in {views} views, {iterations} iterations: {reason}"),
+        }
+    }
+}
+
 /// The apple side of a node's history: kept when the node turns green, for the reports.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct AppleRecord {
@@ -64,6 +77,26 @@ pub struct AppleRecord {
     /// Why G has no usable approach to it (`Unreachable` or `NoCertifiedApproach`), while it
     /// has none.
     pub blocked: Option<NodeOutcome>,
+    /// The first frame that showed it, and the latest.
+    pub first_seen: Option<Sighting>,
+    pub last_seen: Option<Sighting>,
+    /// How many frames of G's and of S's camera showed it.
+    pub frames_grasp: u32,
+    pub frames_search: u32,
+}
+
+/// One frame that showed an apple: whose camera, which frame and when, from where, and where
+/// that frame alone put the apple.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Sighting {
+    /// `grasp` or `search`.
+    pub camera: String,
+    pub frame: u64,
+    pub tick: u64,
+    /// The camera's position, world metres.
+    pub from: DVec3,
+    /// This frame's estimate of the apple's centre.
+    pub center: DVec3,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -343,6 +376,17 @@ impl HarvestGraph {
             }
             None => self.new_apple(center, radius, AppleNode::Blue),
         }
+    }
+
+    /// Notes that a frame showed apple node `n` (after the frame's detection was merged into it).
+    pub fn note_sighting(&mut self, n: NodeIndex, sighting: Sighting) {
+        let Some(record) = self.graph[n].apple.as_mut() else { return };
+        match sighting.camera.as_str() {
+            "grasp" => record.frames_grasp += 1,
+            _ => record.frames_search += 1,
+        }
+        record.first_seen.get_or_insert_with(|| sighting.clone());
+        record.last_seen = Some(sighting);
     }
 
     /// An apple node turns red (G saw it, or a path to it was found).

@@ -140,8 +140,8 @@ impl ContactCounts {
 }
 
 /// What became of an apple: `picked`, `gone` (G re-detected it absent), `unreachable`,
-/// `no_certified_approach`, `grasp_missed`, `knocked_off`, `dropped_outside_bin`, or
-/// `not_attempted`.
+/// `no_certified_approach`, `grasp_missed`, `knocked_off`, `dropped_outside_bin`,
+/// `moved_by_hand` (in the viewer's sandbox), or `not_attempted`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Fate {
@@ -154,6 +154,8 @@ pub enum Fate {
     HpircFailed,
     KnockedOff,
     DroppedOutsideBin,
+    /// A person's hand in the viewer took it, threw it or knocked it off.
+    MovedByHand,
     NotAttempted,
 }
 

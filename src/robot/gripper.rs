@@ -8,7 +8,8 @@ use bevy_rapier3d::prelude::*;
 
 use super::Arm;
 use crate::scene::ArmRole;
-use crate::world::{Apple, Falling, Held, InBin, groups};
+use crate::world::hand::{ByHand, InHand, cut_stem};
+use crate::world::{Apple, Fallen, Falling, Harvest, Held, InBin, groups};
 
 pub(crate) fn plugin(app: &mut App) {
     app.add_message::<GripperCommand>().add_message::<GripperEvent>();
@@ -59,8 +60,10 @@ pub(super) fn operate_grippers(
     mut requests: MessageReader<GripperCommand>,
     mut events: MessageWriter<GripperEvent>,
     mut arms: Query<(&Arm, Option<&mut Gripper>)>,
-    apples: Query<(Entity, &Apple, &Transform), (Without<Held>, Without<InBin>)>,
+    apples: Query<(Entity, &Apple, &Transform), (Without<Held>, Without<InBin>, Without<InHand>)>,
+    fallen: Query<(), With<Fallen>>,
     joints: Query<&ImpulseJoint>,
+    mut harvest: ResMut<Harvest>,
 ) {
     for request in requests.read() {
         let Some((arm, gripper)) = arms.iter_mut().find(|(a, _)| a.role == request.role) else { continue };
@@ -79,12 +82,14 @@ pub(super) fn operate_grippers(
                 Some(&(entity, index, _)) => {
                     let (_, _, transform) = apples.get(entity).expect("a candidate apple");
                     let offset = arm.world_from_tcp.inverse().transform_point3(transform.translation.as_dvec3());
-                    // The stem is cut by freeing its joint (no locked axes) rather than removing
-                    // it: bevy_rapier applies joint changes every tick but removals only once per
-                    // frame, which would make a run in the viewer differ from one headless.
                     let stem_parent = joints.get(entity).map(|j| j.parent).unwrap_or(entity);
-                    commands.entity(entity).insert((
-                        ImpulseJoint::new(stem_parent, TypedJoint::GenericJoint(GenericJointBuilder::new(JointAxesMask::empty()).build())),
+                    // An apple taken up from where it fell (or where a hand put it) is the
+                    // gripper's now.
+                    if fallen.contains(entity) {
+                        harvest.fallen.retain(|(i, _)| *i != index);
+                    }
+                    commands.entity(entity).remove::<(Fallen, Falling, ByHand)>().insert((
+                        cut_stem(stem_parent),
                         RigidBody::KinematicPositionBased,
                         CollisionGroups::new(groups::APPLE, groups::APPLE | groups::BIN | groups::GROUND),
                         Held { offset },

@@ -6,5 +6,5 @@ pub mod model;
 mod plugin;
 
 pub use gripper::{GRASP_TOLERANCE_M, Gripper, GripperCommand, GripperEvent};
-pub use plugin::{Arm, ArmContact, ArmContacts, ArmLink, Touched, affine_to_transform};
+pub use plugin::{Arm, ArmContact, ArmContacts, ArmLink, Touched, affine_to_transform, start_joints};
 pub(crate) use plugin::plugin;

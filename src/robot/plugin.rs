@@ -21,7 +21,7 @@ pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<ArmContacts>()
         .add_systems(Startup, spawn_arms)
         .add_plugins(super::gripper::plugin)
-        .add_systems(FixedUpdate, (step_arm_motion, place_arm_links, super::gripper::operate_grippers, super::gripper::carry_held_apples).chain().in_set(SimSystems::Act))
+        .add_systems(FixedUpdate, (step_arm_motion, place_arm_links, super::gripper::operate_grippers, super::gripper::carry_held_apples, crate::world::hand::carry_in_hand).chain().in_set(SimSystems::Act))
         .add_systems(FixedUpdate, record_arm_contacts.in_set(SimSystems::Audit));
 }
 
@@ -136,7 +136,7 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
         let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
         let camera = ArmKinematics::new(model, &spec.camera.link).expect("validated camera link");
         let world_from_base = spec.world_from_base();
-        let q = if spec.initial_joints.is_empty() { scan_start(spec, &camera, &world_from_base) } else { spec.initial_joints.clone() };
+        let q = start_joints(spec, model);
         let camera_mount = spec.camera.mount();
         let mut arm = Arm {
             role: spec.role,
@@ -194,6 +194,18 @@ fn arm_groups(role: ArmRole) -> CollisionGroups {
 
 /// Where an arm without `initial_joints` starts: its camera at the first step of its scan, looking
 /// level (elbow up), or all joints zero if IK cannot reach that.
+/// The arm's joints at the start of a run: the scene's `initial_joints`, or the first pose of its
+/// scan.
+pub fn start_joints(spec: &crate::scene::ArmSpec, model: &RobotModel) -> Vec<f64> {
+    if !spec.initial_joints.is_empty() {
+        return spec.initial_joints.clone();
+    }
+    match ArmKinematics::new(model, &spec.camera.link) {
+        Ok(camera) => scan_start(spec, &camera, &spec.world_from_base()),
+        Err(_) => vec![0.0; model.joints.iter().filter(|j| j.is_actuated()).count()],
+    }
+}
+
 fn scan_start(spec: &crate::scene::ArmSpec, camera: &ArmKinematics, world_from_base: &DAffine3) -> Vec<f64> {
     const ELBOW_UP: [f64; 6] = [0.0, -2.0, 2.0, 0.0, 1.0, -3.1];
     let scan = ScanSpec { pitches_deg: vec![0.0], steps: 1, ..spec.scan() };

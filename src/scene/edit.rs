@@ -65,6 +65,8 @@ pub struct SceneEditor {
     file: String,
     header: String,
     assets_dir: std::path::PathBuf,
+    /// Edited since it was opened or last saved.
+    unsaved: bool,
 }
 
 impl SceneEditor {
@@ -72,7 +74,24 @@ impl SceneEditor {
     pub fn open(text: &str, file: &str, assets_dir: &Path) -> Result<Self, SceneError> {
         let scene = load_scene_str(text, file, assets_dir)?;
         let header: String = text.lines().take_while(|l| l.trim_start().starts_with("//")).map(|l| format!("{l}\n")).collect();
-        Ok(Self { spec: scene.spec, undo: Vec::new(), redo: Vec::new(), file: file.to_owned(), header, assets_dir: assets_dir.to_owned() })
+        Ok(Self { spec: scene.spec, undo: Vec::new(), redo: Vec::new(), file: file.to_owned(), header, assets_dir: assets_dir.to_owned(), unsaved: false })
+    }
+
+    /// The scene as the loader makes it: geometry generated, URDFs read.
+    pub fn load(&self) -> Result<super::LoadedScene, SceneError> {
+        load_scene_str(&scene_to_ron(&self.spec), &self.file, &self.assets_dir)
+    }
+
+    /// Whether there are edits not yet saved.
+    pub fn unsaved(&self) -> bool {
+        self.unsaved
+    }
+
+    /// Writes the scene to `path` (see [`to_ron`](Self::to_ron)).
+    pub fn save(&mut self, path: &Path) -> std::io::Result<()> {
+        std::fs::write(path, self.to_ron())?;
+        self.unsaved = false;
+        Ok(())
     }
 
     pub fn spec(&self) -> &SceneSpec {
@@ -86,6 +105,7 @@ impl SceneEditor {
         self.check(&next).map_err(EditError::Invalid)?;
         self.undo.push(std::mem::replace(&mut self.spec, next));
         self.redo.clear();
+        self.unsaved = true;
         Ok(())
     }
 
@@ -93,6 +113,7 @@ impl SceneEditor {
     pub fn undo(&mut self) -> bool {
         let Some(previous) = self.undo.pop() else { return false };
         self.redo.push(std::mem::replace(&mut self.spec, previous));
+        self.unsaved = true;
         true
     }
 
@@ -100,6 +121,7 @@ impl SceneEditor {
     pub fn redo(&mut self) -> bool {
         let Some(next) = self.redo.pop() else { return false };
         self.undo.push(std::mem::replace(&mut self.spec, next));
+        self.unsaved = true;
         true
     }
 

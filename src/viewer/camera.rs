@@ -9,10 +9,46 @@ use crate::scene::ArmRole;
 use crate::sim::CurrentScene;
 
 pub(super) fn plugin(app: &mut App) {
-    app.init_resource::<ViewFrom>().add_systems(Startup, spawn_camera_and_light).add_systems(
+    app.init_resource::<ViewFrom>().init_resource::<PointerRay>().init_resource::<PointerTaken>().add_systems(Startup, spawn_camera_and_light).add_systems(
         Update,
-        (choose_view.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)).run_if(|v: Res<ViewFrom>| *v == ViewFrom::Orbit), follow_arm).chain(),
+        (
+            // The pointer's ray first, from the view as drawn, so tools can take the mouse
+            // before the orbit does.
+            aim_pointer,
+            choose_view.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)),
+            // Ctrl with the mouse is the sandbox's hand, not the camera.
+            orbit.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)).run_if(|v: Res<ViewFrom>| *v == ViewFrom::Orbit).run_if(|k: Res<ButtonInput<KeyCode>>| !k.any_pressed([KeyCode::ControlLeft, KeyCode::ControlRight])).run_if(|t: Res<PointerTaken>| !t.0),
+            follow_arm,
+        )
+            .chain(),
     );
+}
+
+/// Set while a tool has the mouse (the editor's gizmo being dragged): the view stays put.
+#[derive(Resource, Debug, Default)]
+pub(super) struct PointerTaken(pub bool);
+
+/// The ray under the mouse pointer, in the world (None when the pointer is off the window or
+/// over a panel), and the view's forward direction.
+#[derive(Resource, Debug, Default)]
+pub(super) struct PointerRay {
+    pub ray: Option<Ray3d>,
+    pub forward: Vec3,
+}
+
+pub(super) fn aim_pointer(
+    windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
+    cameras: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
+    over_panel: Res<bevy_egui::input::EguiWantsInput>,
+    mut pointer: ResMut<PointerRay>,
+) {
+    pointer.ray = None;
+    let (Ok(window), Ok((camera, at))) = (windows.single(), cameras.single()) else { return };
+    pointer.forward = at.forward().as_vec3();
+    if over_panel.wants_any_pointer_input() {
+        return;
+    }
+    pointer.ray = window.cursor_position().and_then(|cursor| camera.viewport_to_world(at, cursor).ok());
 }
 
 /// What the 3D view looks from.
@@ -100,7 +136,7 @@ fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>, qual
     ));
 }
 
-fn orbit(
+pub(super) fn orbit(
     buttons: Res<ButtonInput<MouseButton>>,
     motion: Res<AccumulatedMouseMotion>,
     scroll: Res<AccumulatedMouseScroll>,

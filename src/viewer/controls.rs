@@ -161,6 +161,7 @@ fn panel(
     states: (Res<State<crate::fsm::HarvestState>>, Res<State<crate::fsm::SearchState>>),
     graph: Res<crate::sim::Graph>,
     harvest: Res<crate::world::Harvest>,
+    hand: Res<super::sandbox::Hand>,
     mut exit: MessageWriter<AppExit>,
 ) -> Result {
     let (clock, settings, status, truth) = readout;
@@ -214,6 +215,11 @@ fn panel(
         ui.checkbox(&mut overlays.frusta, "camera frusta (F)");
         ui.checkbox(&mut overlays.contacts, "contacts (K)");
         ui.checkbox(&mut overlays.workspace, "G's workspace and H (W)");
+        ui.separator();
+        ui.small("Click an apple or a node to inspect it. Ctrl + drag an apple to carry and throw it; Ctrl + right-click knocks it off.");
+        if let Some(message) = &hand.message {
+            ui.colored_label(egui::Color32::from_rgb(255, 140, 60), message);
+        }
     });
     if std::mem::take(&mut controls.restart_asked) {
         match restart(controls.restart_seed, controls.restart_strategy) {

@@ -18,7 +18,7 @@ pub(super) fn plugin(app: &mut App) {
 }
 
 /// Overlays stay readable against the tree: gizmos are drawn over the scene's geometry.
-fn draw_on_top(mut store: ResMut<GizmoConfigStore>) {
+pub(super) fn draw_on_top(mut store: ResMut<GizmoConfigStore>) {
     let (config, _) = store.config_mut::<DefaultGizmoConfigGroup>();
     config.depth_bias = -1.0;
 }

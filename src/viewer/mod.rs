@@ -3,12 +3,15 @@
 
 mod camera;
 mod controls;
+mod editor;
 mod feeds;
 mod graph;
 mod hud;
+mod inspect;
 mod overlays;
 mod parts;
 mod playback;
+mod sandbox;
 mod screenshot;
 
 use std::path::PathBuf;
@@ -64,7 +67,8 @@ impl Plugin for ViewerPlugin {
             .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
             .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
             .add_plugins(bevy_egui::EguiPlugin::default())
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin));
+            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin))
+            .add_plugins((sandbox::plugin, inspect::plugin));
         if let Some(path) = &self.options.screenshot {
             app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
         }
@@ -151,6 +155,31 @@ pub fn run_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<
         app.add_plugins(screenshot::plugin(path.clone(), view.frames));
     }
     app.run().is_success()
+}
+
+/// Opens the scene editor on `editor`'s scene (Save writes to `save_to`), with `selected`
+/// selected, until the window closes (or the screenshot is saved). Returns false if the
+/// screenshot could not be taken.
+pub fn run_editor(editor: crate::scene::edit::SceneEditor, save_to: PathBuf, selected: Option<crate::scene::edit::Part>, view: ViewOptions) -> Result<bool, crate::scene::SceneError> {
+    let scene = Arc::new(editor.load()?);
+    let quality = if view.quality == Quality::Low { "low" } else { "high" };
+    let viewer_args = ["--size".to_owned(), format!("{}x{}", view.size.0, view.size.1), "--quality".to_owned(), quality.to_owned()].to_vec();
+    let title = format!("Pomona editor — {}", save_to.display());
+    let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
+    let mut app = App::new();
+    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+        .insert_resource(crate::sim::CurrentScene(scene))
+        .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
+        .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
+        .insert_resource(view.quality)
+        .init_resource::<camera::ViewFrom>()
+        .add_plugins(bevy_egui::EguiPlugin::default())
+        .add_systems(Startup, graph::draw_on_top)
+        .add_plugins((parts::plugin, camera::plugin, editor::plugin(editor, save_to, selected, viewer_args)));
+    if let Some(path) = &view.screenshot {
+        app.add_plugins(screenshot::plugin(path.clone(), view.frames));
+    }
+    Ok(app.run().is_success())
 }
 
 /// Why no window can be opened here, if that can be told beforehand (no X display to connect to).

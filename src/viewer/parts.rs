@@ -19,7 +19,7 @@ use crate::world::WorldPart;
 
 pub(super) fn plugin(app: &mut App) {
     app.add_systems(Update, (add_part_meshes, add_arm_link_meshes))
-        .add_systems(PostUpdate, follow_bodies.before(TransformSystems::Propagate));
+        .add_systems(PostUpdate, (drop_orphans, follow_bodies).chain().before(TransformSystems::Propagate));
 }
 
 /// A mesh drawn at its body's pose times `local`.
@@ -27,6 +27,15 @@ pub(super) fn plugin(app: &mut App) {
 struct FollowBody {
     body: Entity,
     local: Transform,
+}
+
+/// A mesh whose body is gone goes too (the editor draws its scene anew after each edit).
+fn drop_orphans(mut commands: Commands, bodies: Query<(), Without<FollowBody>>, meshes: Query<(Entity, &FollowBody)>) {
+    for (entity, follow) in &meshes {
+        if !bodies.contains(follow.body) {
+            commands.entity(entity).despawn();
+        }
+    }
 }
 
 fn follow_bodies(bodies: Query<&Transform, Without<FollowBody>>, mut meshes: Query<(&FollowBody, &mut Transform)>) {

@@ -12,6 +12,8 @@ use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
 
+pub mod hand;
+
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<Harvest>()
         .add_systems(Startup, spawn_world)
@@ -56,21 +58,21 @@ const REST_SPEED: f32 = 0.02;
 const REST_TICKS: u32 = 30;
 
 /// A dropped apple counts as picked only once it rests inside the bin; one that comes to rest
-/// anywhere else has fallen.
+/// anywhere else has fallen, and so has one a person's hand moved, wherever it rests.
 fn settle_falling_apples(
     mut commands: Commands,
     scene: Res<CurrentScene>,
     clock: Res<SimClock>,
     mut harvest: ResMut<Harvest>,
     mut log: ResMut<EventLog>,
-    mut falling: Query<(Entity, &Apple, &Transform, &Velocity, &mut Falling)>,
+    mut falling: Query<(Entity, &Apple, &Transform, &Velocity, &mut Falling, Has<hand::ByHand>)>,
 ) {
     let bin = &scene.0.spec.bin;
     let (center, half) = (bin.position.as_vec3(), bin.half_extents.as_vec3());
     let mut settled: Vec<(usize, Entity, bool)> = Vec::new();
-    for (entity, apple, transform, velocity, mut state) in &mut falling {
+    for (entity, apple, transform, velocity, mut state, by_hand) in &mut falling {
         let d = transform.translation - center;
-        let inside = d.x.abs() < half.x && d.y.abs() < half.y && d.z > 0.0 && d.z < 2.0 * half.z;
+        let inside = !by_hand && d.x.abs() < half.x && d.y.abs() < half.y && d.z > 0.0 && d.z < 2.0 * half.z;
         if velocity.linear.length() < REST_SPEED {
             state.still_ticks += 1;
             if state.still_ticks >= REST_TICKS {
