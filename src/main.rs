@@ -34,8 +34,9 @@ struct WindowArgs {
         /// Window size in pixels.
         #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
         size: (u32, u32),
-        /// Rendering quality: `low` turns off shadows and multisampling (for software
-        /// rendering). It never changes simulation results.
+        /// Rendering quality: `low` is for software rendering (no shadows or multisampling,
+        /// coarser meshes, the scene drawn small and stretched). It never changes simulation
+        /// results.
         #[arg(long, value_enum, default_value = "high")]
         quality: Quality,
         /// Start looking through this arm's camera instead of the orbit view (keys 1, 2, R).

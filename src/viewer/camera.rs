@@ -9,6 +9,9 @@ use crate::scene::ArmRole;
 use crate::sim::CurrentScene;
 
 pub(super) fn plugin(app: &mut App) {
+    // The camera that draws into the window hosts the panels, whichever camera draws the scene.
+    app.world_mut().get_resource_or_init::<bevy_egui::EguiGlobalSettings>().auto_create_primary_context = false;
+    app.add_systems(Update, fit_scaled_target);
     app.init_resource::<ViewFrom>().init_resource::<PointerRay>().init_resource::<PointerTaken>().add_systems(Startup, spawn_camera_and_light).add_systems(
         Update,
         (
@@ -48,7 +51,7 @@ pub(super) fn aim_pointer(
     if over_panel.wants_any_pointer_input() {
         return;
     }
-    pointer.ray = window.cursor_position().and_then(|cursor| camera.viewport_to_world(at, cursor).ok());
+    pointer.ray = window.cursor_position().and_then(|cursor| camera.viewport_to_world(at, cursor_in_view(window, camera, cursor)).ok());
 }
 
 /// What the 3D view looks from.
@@ -91,15 +94,28 @@ fn choose_view(keys: Res<ButtonInput<KeyCode>>, mut from: ResMut<ViewFrom>, mut 
     }
 }
 
-/// Puts the view where the chosen arm's camera is. The camera's optical frame looks along +Z
-/// with +Y down; a Bevy camera looks along −Z with +Y up: a half turn about X between them.
-fn follow_arm(from: Res<ViewFrom>, arms: Query<&crate::robot::Arm>, mut cameras: Query<&mut Transform, With<OrbitCamera>>) {
-    let ViewFrom::Arm(role) = *from else { return };
-    let Some(arm) = arms.iter().find(|a| a.role == role) else { return };
-    let (_, rotation, translation) = arm.world_from_camera.to_scale_rotation_translation();
-    for mut transform in &mut cameras {
-        transform.translation = translation.as_vec3();
-        transform.rotation = rotation.as_quat() * Quat::from_rotation_x(std::f32::consts::PI);
+/// Puts the view where the chosen arm's camera is, with that camera's vertical field of view
+/// (the orbit has Bevy's 45°). The camera's optical frame looks along +Z with +Y down; a Bevy
+/// camera looks along −Z with +Y up: a half turn about X between them.
+fn follow_arm(from: Res<ViewFrom>, scene: Res<CurrentScene>, arms: Query<&crate::robot::Arm>, mut cameras: Query<(&mut Transform, &mut Projection), With<OrbitCamera>>) {
+    let fov = match *from {
+        ViewFrom::Orbit => std::f32::consts::FRAC_PI_4,
+        ViewFrom::Arm(role) => scene.0.spec.arms.iter().find(|a| a.role == role).map_or(std::f32::consts::FRAC_PI_4, |a| a.camera.vfov_deg().to_radians() as f32),
+    };
+    let pose = match *from {
+        ViewFrom::Arm(role) => arms.iter().find(|a| a.role == role).map(|arm| arm.world_from_camera.to_scale_rotation_translation()),
+        ViewFrom::Orbit => None,
+    };
+    for (mut transform, mut projection) in &mut cameras {
+        if let Projection::Perspective(p) = &mut *projection
+            && p.fov != fov
+        {
+            p.fov = fov;
+        }
+        if let Some((_, rotation, translation)) = pose {
+            transform.translation = translation.as_vec3();
+            transform.rotation = rotation.as_quat() * Quat::from_rotation_x(std::f32::consts::PI);
+        }
     }
 }
 
@@ -121,7 +137,28 @@ impl OrbitCamera {
     }
 }
 
-fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>, quality: Res<super::Quality>) {
+/// With `--quality low` the scene is drawn in at most this many pixels, then stretched to fill
+/// the window (a software rasterizer's time goes with the pixels it shades): 448×280 for a
+/// 1280×800 window, a scale of 0.35.
+const LOW_RENDER_PIXELS: f32 = 448.0 * 280.0;
+
+/// The image the scene is drawn into at low quality, shown across the window.
+#[derive(Resource, Debug)]
+struct ScaledTarget(Handle<Image>);
+
+fn scaled_size(window: &Window) -> (u32, u32) {
+    let scale = (LOW_RENDER_PIXELS / (window.physical_width() * window.physical_height()).max(1) as f32).sqrt().min(1.0);
+    let scaled = |n: u32| ((n as f32 * scale).round() as u32).max(1);
+    (scaled(window.physical_width()), scaled(window.physical_height()))
+}
+
+fn spawn_camera_and_light(
+    mut commands: Commands,
+    scene: Res<CurrentScene>,
+    quality: Res<super::Quality>,
+    windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
+    mut images: ResMut<Assets<Image>>,
+) {
     // Frame the arms and the tree, from behind and above the arms.
     let scene = &scene.0;
     let mut points: Vec<Vec3> = scene.spec.arms.iter().map(|a| a.base.position.as_vec3()).collect();
@@ -129,11 +166,55 @@ fn spawn_camera_and_light(mut commands: Commands, scene: Res<CurrentScene>, qual
     let (lo, hi) = points.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let orbit = OrbitCamera { focus: (lo + hi) / 2.0, distance: ((hi - lo).length() * 1.25).max(3.4), yaw: -1.85, pitch: 0.35 };
     let low = *quality == super::Quality::Low;
-    commands.spawn((Camera3d::default(), orbit.transform(), HomeOrbit(orbit.clone()), orbit, if low { Msaa::Off } else { Msaa::Sample4 }));
+    let mut camera = commands.spawn((Camera3d::default(), orbit.transform(), HomeOrbit(orbit.clone()), orbit, if low { Msaa::Off } else { Msaa::Sample4 }));
+    match windows.single() {
+        Ok(window) if low => {
+            let (w, h) = scaled_size(window);
+            let mut image = Image::new_target_texture(w, h, bevy::render::render_resource::TextureFormat::Rgba8UnormSrgb, None);
+            // Stretched pixel for pixel: thin lines keep their colours.
+            image.sampler = bevy::image::ImageSampler::nearest();
+            let image = images.add(image);
+            camera.insert(bevy::camera::RenderTarget::Image(image.clone().into()));
+            // The window's own camera shows the image under the panels. On its own render
+            // layer, so the scene's gizmos are not drawn a second time, flat.
+            commands.spawn((
+                Camera2d,
+                Camera { order: 1, clear_color: ClearColorConfig::None, ..default() },
+                Msaa::Off,
+                bevy::camera::visibility::RenderLayers::layer(1),
+                IsDefaultUiCamera,
+                bevy_egui::PrimaryEguiContext,
+            ));
+            commands.spawn((Node { position_type: PositionType::Absolute, width: Val::Percent(100.0), height: Val::Percent(100.0), ..default() }, ImageNode::new(image.clone()), GlobalZIndex(-1)));
+            commands.insert_resource(ScaledTarget(image));
+        }
+        _ => {
+            camera.insert((IsDefaultUiCamera, bevy_egui::PrimaryEguiContext));
+        }
+    }
     commands.spawn((
         DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: !low, ..default() },
         Transform::from_xyz(1.0, -2.0, 4.0).looking_at(Vec3::ZERO, Vec3::Z),
     ));
+}
+
+/// Keeps the low-quality image at its share of the window as the window is resized.
+fn fit_scaled_target(target: Option<Res<ScaledTarget>>, windows: Query<&Window, With<bevy::window::PrimaryWindow>>, mut images: ResMut<Assets<Image>>) {
+    let (Some(target), Ok(window)) = (target, windows.single()) else { return };
+    let (w, h) = scaled_size(window);
+    if let Some(image) = images.get(&target.0)
+        && (image.width(), image.height()) != (w, h)
+        && let Some(mut image) = images.get_mut(&target.0)
+    {
+        image.resize(bevy::render::render_resource::Extent3d { width: w, height: h, depth_or_array_layers: 1 });
+    }
+}
+
+/// `cursor` (window coordinates) in the coordinates of `camera`'s viewport, which is smaller
+/// than the window when the scene is drawn at a reduced scale.
+pub(super) fn cursor_in_view(window: &Window, camera: &Camera, cursor: Vec2) -> Vec2 {
+    let view = camera.logical_viewport_size().unwrap_or(window.size());
+    cursor * view / window.size().max(Vec2::ONE)
 }
 
 pub(super) fn orbit(

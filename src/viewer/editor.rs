@@ -227,14 +227,14 @@ fn pointer(
     buttons: Res<ButtonInput<MouseButton>>,
     keys: Res<ButtonInput<KeyCode>>,
     windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
+    cameras: Query<(&Camera, &GlobalTransform), With<super::camera::OrbitCamera>>,
     ray: Res<PointerRay>,
     current: Res<CurrentScene>,
     mut taken: ResMut<PointerTaken>,
     mut editing: ResMut<Editing>,
 ) {
     let (Ok(window), Ok((camera, eye))) = (windows.single(), cameras.single()) else { return };
-    let Some(cursor) = window.cursor_position() else { return };
+    let Some(cursor) = window.cursor_position().map(|c| super::camera::cursor_in_view(window, camera, c)) else { return };
     let scene = &current.0;
     if let Some(drag) = editing.drag {
         if buttons.pressed(MouseButton::Left) {
@@ -321,7 +321,7 @@ fn preview_drag(editing: Res<Editing>, mut drawn: Query<(&Drawn, &mut Transform)
     }
 }
 
-fn draw_gizmo(editing: Res<Editing>, current: Res<CurrentScene>, cameras: Query<&GlobalTransform, With<Camera>>, mut gizmos: Gizmos) {
+fn draw_gizmo(editing: Res<Editing>, current: Res<CurrentScene>, cameras: Query<&GlobalTransform, With<super::camera::OrbitCamera>>, mut gizmos: Gizmos) {
     let (Some(part), Ok(eye)) = (editing.selected, cameras.single()) else { return };
     let Some(center) = center_of(&current.0, part) else { return };
     let offset = editing.drag.map_or(Vec3::ZERO, |d| d.axis * d.moved_m);

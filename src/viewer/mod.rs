@@ -51,7 +51,8 @@ pub enum Quality {
     /// Shadows and 4× multisampling.
     #[default]
     High,
-    /// No shadows, no multisampling: for software rendering (lavapipe).
+    /// For software rendering (lavapipe): no shadows, multisampling or tonemapping, coarser
+    /// meshes, and the scene drawn at a reduced size and stretched to the window.
     Low,
 }
 

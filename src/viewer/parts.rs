@@ -71,16 +71,19 @@ fn add_part_meshes(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut cache: Local<MeshCache>,
+    quality: Res<super::Quality>,
 ) {
+    // Coarser meshes for a software rasterizer.
+    let (subdivisions, latitudes, longitudes) = if *quality == super::Quality::Low { (2, 4, 8) } else { (4, 8, 12) };
     for (entity, part) in &parts {
         let material = cache.materials.entry(part.material).or_insert_with(|| materials.add(standard_material(part.material))).clone();
         let (mesh, transform) = match part.primitive {
             Primitive::Sphere { radius } => {
-                let mesh = cache.sphere.get_or_insert_with(|| meshes.add(Sphere::new(1.0).mesh().ico(4).unwrap())).clone();
+                let mesh = cache.sphere.get_or_insert_with(|| meshes.add(Sphere::new(1.0).mesh().ico(subdivisions).expect("few subdivisions"))).clone();
                 (mesh, Transform::from_scale(Vec3::splat(radius as f32)))
             }
             Primitive::Capsule { half_length, radius } => {
-                let mesh = meshes.add(Capsule3d::new(radius as f32, 2.0 * half_length as f32).mesh().rings(1).latitudes(8).longitudes(12));
+                let mesh = meshes.add(Capsule3d::new(radius as f32, 2.0 * half_length as f32).mesh().rings(1).latitudes(latitudes).longitudes(longitudes));
                 (mesh, Transform::from_rotation(Quat::from_rotation_x(FRAC_PI_2)))
             }
             Primitive::Cuboid { half_extents } => {
