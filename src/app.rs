@@ -60,6 +60,7 @@ impl Plugin for SimPlugin {
             .configure_sets(
                 FixedUpdate,
                 (
+                    SimSystems::Hand,
                     SimSystems::Sense,
                     SimSystems::Detect,
                     SimSystems::Graph,
@@ -159,7 +160,33 @@ pub struct EpisodeRun {
 }
 
 /// [`run_episode`], also returning the episode's event log, and recording it if `record`.
-pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, record: bool, mut progress: impl FnMut(f64)) -> EpisodeRun {
+pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, record: bool, progress: impl FnMut(f64)) -> EpisodeRun {
+    run_episode_with_hand(scene, options, record, &HandInputs::new(), progress)
+}
+
+/// A person's hand's moves, by the tick that makes them: (apple, action), in order.
+pub type HandInputs = std::collections::BTreeMap<u64, Vec<(usize, crate::world::hand::HandAction)>>;
+
+/// The hand's moves a recording holds, by the tick that made them.
+pub fn recorded_hand(recording: &crate::replay::Recording) -> HandInputs {
+    #[derive(serde::Deserialize)]
+    struct Hand {
+        apple: usize,
+        action: crate::world::hand::HandAction,
+    }
+    let mut inputs = HandInputs::new();
+    for t in &recording.ticks {
+        for e in t.events.iter().filter(|e| e.get("event").and_then(|v| v.as_str()) == Some("hand")) {
+            if let Ok(hand) = serde_json::from_value::<Hand>(e.clone()) {
+                inputs.entry(t.tick).or_default().push((hand.apple, hand.action));
+            }
+        }
+    }
+    inputs
+}
+
+/// [`run_episode_logged`], with a hand making `hand`'s moves in their ticks.
+pub fn run_episode_with_hand(scene: Arc<LoadedScene>, options: RunOptions, record: bool, hand: &HandInputs, mut progress: impl FnMut(f64)) -> EpisodeRun {
     let started = Instant::now();
     let header = record.then(|| recording_header(&scene, &options));
     let mut app = headless_app(scene, options);
@@ -171,6 +198,10 @@ pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, record: 
         (settings.max_sim_time_s / settings.timestep_s).ceil() as u64
     };
     while app.world().resource::<EpisodeStatus>().outcome.is_none() {
+        let next = app.world().resource::<SimClock>().tick + 1;
+        for &(apple, action) in hand.get(&next).into_iter().flatten() {
+            crate::world::hand::request(app.world_mut(), apple, action);
+        }
         step_ticks(&mut app, 1);
         let tick = app.world().resource::<SimClock>().tick;
         if tick.is_multiple_of(60) {
@@ -215,7 +246,7 @@ pub fn verify_recording(recording: &crate::replay::Recording, file: &str, assets
     let scene = recorded_scene(recording, file, assets_dir)?;
     let strategy = Strategy::ALL.into_iter().find(|s| s.name() == h.strategy).ok_or_else(|| VerifyError::Strategy { file: file.to_owned(), strategy: h.strategy.clone() })?;
     let options = RunOptions { seed: Some(h.seed), strategy: Some(strategy), max_sim_time_s: Some(h.max_sim_time_s) };
-    let rerun = run_episode_logged(Arc::new(scene), options, true, |_| {}).recording.expect("recorded");
+    let rerun = run_episode_with_hand(Arc::new(scene), options, true, &recorded_hand(recording), |_| {}).recording.expect("recorded");
     Ok(crate::replay::first_divergence(&recording.ticks, &rerun.ticks))
 }
 

@@ -122,6 +122,12 @@ enum Command {
         /// (with --headless; the JSON report always has it as `time_split_s`).
         #[arg(long)]
         profile: bool,
+        /// The window's size in pixels (without --headless).
+        #[arg(long, default_value = "1280x800", value_name = "WxH", value_parser = parse_size)]
+        size: (u32, u32),
+        /// The window's rendering quality (without --headless); see `view --quality`.
+        #[arg(long, value_enum, default_value = "high")]
+        quality: Quality,
         #[command(flatten)]
         episode: EpisodeArgs,
     },
@@ -407,13 +413,13 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             let view = ViewRequest { from_s: from, ..ViewRequest::window(window) };
             open_viewer(scene, episode.options(), view)
         }
-        Command::Run { scene, headless, json, record, events, profile, episode } => {
+        Command::Run { scene, headless, json, record, events, profile, size, quality, episode } => {
             if (events.is_some() || profile) && !headless {
                 return Err(Failure { message: "--events and --profile need --headless in this build".into(), status: 2 });
             }
             let scene = load_episode(&scene, &episode)?;
             if !headless {
-                let view = ViewRequest { screenshot: None, frames: 0, size: (1280, 800), quality: Quality::High, look_through: None, overlays: None, from_s: 0.0, report_at_end: Some(json), record };
+                let view = ViewRequest { screenshot: None, frames: 0, size, quality, look_through: None, overlays: None, from_s: 0.0, report_at_end: Some(json), record };
                 return open_viewer(scene, episode.options(), view);
             }
             run_headless(scene, episode.options(), HeadlessOutputs { json, events: events.as_deref(), record: record.as_deref(), profile })

@@ -134,6 +134,8 @@ pub struct TimeSplit {
 /// One fixed tick, in order. Rapier's own sets run inside `Physics`.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SimSystems {
+    /// A person's hand's moves asked for since the last tick (the viewer's sandbox).
+    Hand,
     Sense,
     Detect,
     Graph,
@@ -237,9 +239,9 @@ pub enum Event {
     Release { node: usize },
     /// An apple came to rest in the bin (picked) or elsewhere (fallen).
     Rest { apple: usize, in_bin: bool },
-    /// A person's hand in the viewer moved an apple (scene index): `taken`, `let go` or
-    /// `knocked off`.
-    Hand { apple: usize, action: &'static str },
+    /// A person's hand in the viewer moved an apple (scene index): `take`, `carry_to` a point,
+    /// `let_go` at a velocity, or `knock_off`. Logged before the tick it acts in.
+    Hand { apple: usize, action: crate::world::hand::HandAction },
     /// The search arm's state machine changed state.
     SearchState { from: String, to: String },
     /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):

@@ -1,6 +1,6 @@
 //! The viewer's sandbox, headless: a hand takes, throws and knocks off apples through the same
-//! `world::hand` operations the viewer's mouse drives, and the harvest copes as the paper says
-//! it should.
+//! `world::hand` requests the viewer's mouse makes, and the harvest copes as the paper says it
+//! should.
 
 mod common;
 
@@ -11,11 +11,12 @@ use pomona::fsm::{HarvestState, Harvester};
 use pomona::graph::NodeOutcome;
 use pomona::metrics::Fate;
 use pomona::sim::{EpisodeStatus, EventLog, Graph, RunOptions};
-use pomona::world::{Apple, Harvest, hand};
+use pomona::world::hand::{self, HandAction};
+use pomona::world::{Apple, Harvest};
 
-fn apple(app: &mut App, index: usize) -> Entity {
-    let world = app.world_mut();
-    world.query::<(Entity, &Apple)>().iter(world).find(|(_, a)| a.index == index).map(|(e, _)| e).unwrap()
+/// Asks for a hand's move, as the viewer does: the next tick makes it.
+fn ask(app: &mut App, apple: usize, action: HandAction) {
+    hand::request(app.world_mut(), apple, action);
 }
 
 fn run_to_end(app: &mut App) {
@@ -49,24 +50,24 @@ fn an_apple_thrown_to_the_ground_before_g_reaches_it_turns_its_node_green_and_is
         }
         assert!(app.world().resource::<EpisodeStatus>().outcome.is_none(), "G never set out for A");
     };
-    let a = apple(&mut app, 0);
-    hand::take(app.world_mut(), a).unwrap();
+    ask(&mut app, 0, HandAction::Take);
     // Carried half a metre away from the tree, then thrown down and away.
     for k in 1..=20 {
         let at = grew_at.as_vec3() + Vec3::new(0.0, -0.025 * k as f32, 0.0);
-        hand::carry_to(app.world_mut(), a, at);
+        ask(&mut app, 0, HandAction::CarryTo(at.to_array()));
         step_ticks(&mut app, 1);
     }
-    hand::let_go(app.world_mut(), a, Vec3::new(0.0, -2.0, -1.0));
+    ask(&mut app, 0, HandAction::LetGo([0.0, -2.0, -1.0]));
     run_to_end(&mut app);
     let outcome = app.world().resource::<Graph>().node(node).apple.as_ref().unwrap().outcome.clone();
     assert_eq!(outcome, Some(NodeOutcome::Gone), "G looked for A where it was and found it gone");
     assert!(!app.world().resource::<Harvest>().picked.iter().any(|p| p.0 == 0), "A is not picked");
-    let actions: Vec<&str> = app.world().resource::<EventLog>().0.iter().filter_map(|e| match e.event {
+    let actions: Vec<HandAction> = app.world().resource::<EventLog>().0.iter().filter_map(|e| match e.event {
         pomona::sim::Event::Hand { apple: 0, action } => Some(action),
         _ => None,
     }).collect();
-    assert_eq!(actions, ["taken", "let go"]);
+    assert_eq!(actions.len(), 22, "taken, carried 20 times, let go: {actions:?}");
+    assert_eq!((actions[0], actions[21]), (HandAction::Take, HandAction::LetGo([0.0, -2.0, -1.0])));
     let report = report(app.world_mut(), 0.0);
     assert_eq!(report.apples[0].outcome, Fate::MovedByHand, "{:?}", report.apples[0]);
     assert!(report.apples[1].picked, "B is still picked: {:?}", report.apples[1]);
@@ -79,16 +80,14 @@ fn an_apple_a_hand_drops_into_the_bin_is_not_counted_as_picked() {
     let bin_top = (scene.spec.bin.position + DVec3::new(0.0, 0.0, 2.0 * scene.spec.bin.half_extents.z + 0.1)).as_vec3();
     let mut app = headless_app(scene, RunOptions { seed: Some(5), ..Default::default() });
     step_ticks(&mut app, 5);
-    let d = apple(&mut app, 3);
-    hand::take(app.world_mut(), d).unwrap();
-    hand::carry_to(app.world_mut(), d, bin_top);
+    ask(&mut app, 3, HandAction::Take);
+    ask(&mut app, 3, HandAction::CarryTo(bin_top.to_array()));
     step_ticks(&mut app, 2);
-    hand::let_go(app.world_mut(), d, Vec3::ZERO);
+    ask(&mut app, 3, HandAction::LetGo([0.0; 3]));
     step_ticks(&mut app, 180);
     let harvest = app.world().resource::<Harvest>();
     assert!(harvest.fallen.iter().any(|f| f.0 == 3), "D came to rest, as fallen: {harvest:?}");
     assert!(!harvest.picked.iter().any(|p| p.0 == 3), "a hand's apple is not the robots' harvest");
-    // And the bin refuses a hand: what rests there is picked.
     let report = report(app.world_mut(), 0.0);
     assert_eq!(report.apples[3].outcome, Fate::MovedByHand);
     assert_eq!(report.accounting_breaches, 0, "{:?}", report.accounting_first_breaches);
@@ -101,14 +100,12 @@ fn an_apple_knocked_off_falls_and_an_apple_held_elsewhere_is_detected_there_as_n
     let mut app = headless_app(scene, RunOptions { seed: Some(5), ..Default::default() });
     step_ticks(&mut app, 2);
     // B is knocked off: it falls from its stem to the ground.
-    let b = apple(&mut app, 1);
-    hand::knock_off(app.world_mut(), b).unwrap();
+    ask(&mut app, 1, HandAction::KnockOff);
     // A is held 12 cm lower and 10 cm nearer the arms than where it grew, in the open.
-    let a = apple(&mut app, 0);
     let moved_to = grew_a + DVec3::new(0.0, -0.10, -0.12);
     let moved_at = app.world().resource::<pomona::sim::SimClock>().tick;
-    hand::take(app.world_mut(), a).unwrap();
-    hand::carry_to(app.world_mut(), a, moved_to.as_vec3());
+    ask(&mut app, 0, HandAction::Take);
+    ask(&mut app, 0, HandAction::CarryTo(moved_to.as_vec3().to_array()));
     while *app.world().resource::<State<HarvestState>>().get() != HarvestState::Continue {
         step_ticks(&mut app, 1);
         assert!(app.world().resource::<pomona::sim::SimClock>().tick < 60 * 120, "the scan never ended");
@@ -125,4 +122,43 @@ fn an_apple_knocked_off_falls_and_an_apple_held_elsewhere_is_detected_there_as_n
     for record in near(grew_a) {
         assert!(record.last_seen.as_ref().unwrap().tick <= moved_at, "seen where it grew after the move: {:?}", record.last_seen);
     }
+}
+
+#[test]
+fn a_recording_holds_the_hands_moves_and_verifies() {
+    let scene = common::scene("scenes/paper_sim.ron");
+    let options = RunOptions { seed: Some(3), max_sim_time_s: Some(40.0), ..Default::default() };
+    let mut app = headless_app(scene.clone(), options.clone());
+    app.insert_resource(pomona::replay::record::Recorder::new(pomona::app::recording_header(&scene, &options)));
+    step_ticks(&mut app, 300);
+    ask(&mut app, 0, HandAction::Take);
+    for k in 1..=10 {
+        ask(&mut app, 0, HandAction::CarryTo((scene.geometry.apples[0].position.as_vec3() - Vec3::Y * 0.03 * k as f32).to_array()));
+        step_ticks(&mut app, 1);
+    }
+    ask(&mut app, 0, HandAction::LetGo([0.5, -1.5, 0.0]));
+    step_ticks(&mut app, 5);
+    ask(&mut app, 1, HandAction::KnockOff);
+    run_to_end(&mut app);
+    let recording = app.world().resource::<pomona::replay::record::Recorder>().recording();
+    let moves: usize = pomona::app::recorded_hand(&recording).values().map(Vec::len).sum();
+    assert_eq!(moves, 13, "take, 10 carries, let go, knock off");
+    let bytes = recording.encode();
+    let read = pomona::replay::Recording::decode(&bytes, "hand.replay").unwrap();
+    assert_eq!(pomona::app::verify_recording(&read, "hand.replay", &pomona::scene::default_assets_dir()).unwrap(), None, "the hand's moves are made again, before the same ticks");
+}
+
+#[test]
+fn a_hand_cannot_take_an_apple_from_a_gripper_or_the_bin() {
+    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), ..Default::default() });
+    // Run until the first apple rests in the bin.
+    while app.world().resource::<Harvest>().picked.is_empty() {
+        step_ticks(&mut app, 60);
+        assert!(app.world().resource::<EpisodeStatus>().outcome.is_none(), "nothing was picked");
+    }
+    let picked = app.world().resource::<Harvest>().picked[0].0;
+    ask(&mut app, picked, HandAction::Take);
+    step_ticks(&mut app, 1);
+    assert_eq!(app.world().resource::<hand::HandRequests>().last_refused, Some((picked, hand::HandRefused::InBin)));
+    assert!(!app.world().resource::<EventLog>().0.iter().any(|e| matches!(e.event, pomona::sim::Event::Hand { .. })), "a refused move is not logged");
 }

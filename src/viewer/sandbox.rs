@@ -1,13 +1,14 @@
 //! The sandbox: a person's hand in the running harvest. Ctrl + left-drag an apple to take it off
 //! its stem and carry it; let go to drop it, or let go while moving to throw it. Ctrl +
-//! right-click an apple to knock it off its stem. The operations are `world::hand`'s, the same
-//! ones the tests drive; this module only turns the mouse into them.
+//! right-click an apple to knock it off its stem. The moves are `world::hand`'s requests, made
+//! by the next tick, as the tests and `replay --verify` make them; this module only turns the
+//! mouse into them.
 
 use bevy::prelude::*;
 
 use super::camera::PointerRay;
 use crate::scene::layout::Primitive;
-use crate::world::hand;
+use crate::world::hand::{self, HandAction};
 use crate::world::{Apple, WorldPart};
 
 pub(super) fn plugin(app: &mut App) {
@@ -24,7 +25,8 @@ pub(super) struct Hand {
 
 #[derive(Debug)]
 struct Holding {
-    apple: Entity,
+    /// The apple's scene index.
+    apple: usize,
     /// The apple is carried in the plane this far in front of the view, metres.
     depth: f32,
     at: Vec3,
@@ -71,7 +73,7 @@ fn use_hand(world: &mut World) {
     let holding = world.resource_mut::<Hand>().holding.take();
     if let Some(mut held) = holding {
         if !left_down {
-            hand::let_go(world, held.apple, held.velocity.clamp_length_max(MAX_THROW_SPEED));
+            hand::request(world, held.apple, HandAction::LetGo(held.velocity.clamp_length_max(MAX_THROW_SPEED).to_array()));
             return;
         }
         if let Some(ray) = ray {
@@ -80,8 +82,10 @@ fn use_hand(world: &mut World) {
                 let at = ray.origin + *ray.direction * (held.depth / along);
                 // Smoothed over a few frames, so a flick throws and a stop drops.
                 held.velocity = held.velocity.lerp((at - held.at) / dt, 0.5);
+                if at != held.at {
+                    hand::request(world, held.apple, HandAction::CarryTo(at.to_array()));
+                }
                 held.at = at;
-                hand::carry_to(world, held.apple, at);
             }
         }
         world.resource_mut::<Hand>().holding = Some(held);
@@ -89,15 +93,18 @@ fn use_hand(world: &mut World) {
     }
     let Some(ray) = ray.filter(|_| ctrl && (left_pressed || right_pressed)) else { return };
     let spheres = apple_spheres(world);
-    let centers: Vec<(Entity, Vec3)> = spheres.iter().map(|s| (s.0, s.1)).collect();
-    let Some((apple, _)) = apple_under(ray, spheres.into_iter()) else { return };
-    let result = if left_pressed {
-        hand::take(world, apple).map(|()| {
-            let at = centers.iter().find(|c| c.0 == apple).map_or(ray.origin, |c| c.1);
-            world.resource_mut::<Hand>().holding = Some(Holding { apple, depth: (at - ray.origin).dot(forward), at, velocity: Vec3::ZERO });
-        })
+    let Some((entity, _)) = apple_under(ray, spheres.iter().copied()) else { return };
+    if let Some(why) = hand::refusal(world, entity) {
+        world.resource_mut::<Hand>().message = Some(format!("The hand cannot take that apple: {why}."));
+        return;
+    }
+    let Some(index) = world.get::<Apple>(entity).map(|a| a.index) else { return };
+    world.resource_mut::<Hand>().message = None;
+    if left_pressed {
+        let at = spheres.iter().find(|s| s.0 == entity).map_or(ray.origin, |s| s.1);
+        hand::request(world, index, HandAction::Take);
+        world.resource_mut::<Hand>().holding = Some(Holding { apple: index, depth: (at - ray.origin).dot(forward), at, velocity: Vec3::ZERO });
     } else {
-        hand::knock_off(world, apple)
-    };
-    world.resource_mut::<Hand>().message = result.err().map(|e| format!("The hand cannot take that apple: {e}."));
+        hand::request(world, index, HandAction::KnockOff);
+    }
 }

@@ -15,7 +15,8 @@ use crate::scene::Material;
 pub mod hand;
 
 pub(crate) fn plugin(app: &mut App) {
-    app.init_resource::<Harvest>()
+    app.add_plugins(hand::plugin)
+        .init_resource::<Harvest>()
         .add_systems(Startup, spawn_world)
         .add_systems(FixedUpdate, settle_falling_apples.in_set(SimSystems::Settle));
 }
