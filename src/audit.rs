@@ -128,20 +128,39 @@ pub enum AppleWhere {
     InHand,
 }
 
-/// Every real apple's whereabouts, in scene order; each apple is in exactly one place.
-pub fn apple_whereabouts(world: &mut World) -> Vec<AppleWhere> {
-    let n = world.resource::<CurrentScene>().0.geometry.apples.len();
-    let mut out = vec![AppleWhere::OnTree; n];
-    let mut q = world.query::<(&Apple, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>)>();
-    for (apple, held, in_bin, fallen, falling, in_hand) in q.iter(world) {
-        out[apple.index] = match (held, in_bin, fallen, falling, in_hand) {
+impl AppleWhere {
+    /// From an apple body's place markers (at most one is set; a gripper's hold wins).
+    pub fn of(held: bool, in_bin: bool, fallen: bool, falling: bool, in_hand: bool) -> Self {
+        match (held, in_bin, fallen, falling, in_hand) {
             (true, ..) => AppleWhere::Held,
             (_, true, ..) => AppleWhere::InBin,
             (_, _, true, ..) => AppleWhere::Fallen,
             (_, _, _, true, _) => AppleWhere::Falling,
             (.., true) => AppleWhere::InHand,
             _ => AppleWhere::OnTree,
-        };
+        }
+    }
+
+    /// In words, for people.
+    pub fn describe(self) -> &'static str {
+        match self {
+            AppleWhere::OnTree => "on the tree",
+            AppleWhere::Held => "held by a gripper",
+            AppleWhere::InBin => "in the bin (picked)",
+            AppleWhere::Fallen => "fallen",
+            AppleWhere::Falling => "falling",
+            AppleWhere::InHand => "in a person's hand",
+        }
+    }
+}
+
+/// Every real apple's whereabouts, in scene order; each apple is in exactly one place.
+pub fn apple_whereabouts(world: &mut World) -> Vec<AppleWhere> {
+    let n = world.resource::<CurrentScene>().0.geometry.apples.len();
+    let mut out = vec![AppleWhere::OnTree; n];
+    let mut q = world.query::<(&Apple, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>)>();
+    for (apple, held, in_bin, fallen, falling, in_hand) in q.iter(world) {
+        out[apple.index] = AppleWhere::of(held, in_bin, fallen, falling, in_hand);
     }
     out
 }

@@ -104,18 +104,11 @@ fn sighting_line(s: &Sighting, timestep_s: f64) -> String {
     format!("{arm}'s frame {} at {:.1} s, from {}", s.frame, s.tick as f64 * timestep_s, mm(s.from))
 }
 
-/// Where a true apple is, in words.
+/// The true apples, with their place markers.
 type AppleQuery<'w, 's> = Query<'w, 's, (Entity, &'static Apple, &'static Transform, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>, Option<&'static ByHand>)>;
 
 fn whereabouts(held: bool, in_bin: bool, fallen: bool, falling: bool, in_hand: bool) -> &'static str {
-    match (held, in_bin, fallen, falling, in_hand) {
-        (true, ..) => "held by a gripper",
-        (_, true, ..) => "in the bin (picked)",
-        (_, _, true, ..) => "fallen",
-        (_, _, _, true, _) => "falling",
-        (.., true) => "in a person's hand",
-        _ => "on the tree",
-    }
+    crate::audit::AppleWhere::of(held, in_bin, fallen, falling, in_hand).describe()
 }
 
 fn inspector(mut contexts: EguiContexts, mut selected: ResMut<Selected>, graph: Res<Graph>, scene: Res<CurrentScene>, settings: Res<SimSettings>, apples: AppleQuery) -> Result {
