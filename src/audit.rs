@@ -25,7 +25,7 @@ pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<GroundTruth>()
         .init_resource::<GraspMisses>()
         .init_resource::<AppleAccounting>()
-        .add_systems(PostStartup, compute_ground_truth)
+        .add_systems(PostStartup, compute_ground_truth.after(bevy::transform::TransformSystems::Propagate))
         .add_systems(FixedUpdate, (record_grasp_misses, check_apple_accounting).chain().in_set(SimSystems::Audit));
 }
 

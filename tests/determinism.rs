@@ -68,6 +68,27 @@ fn apples_on_their_stems_hang_still() {
 }
 
 #[test]
+fn no_two_of_our_systems_run_in_an_order_left_to_chance_in_any_schedule() {
+    // Outside the fixed tick too: state transitions (both machines may change state in one
+    // tick), entry and exit systems, start-up. The schedule's choice among unordered systems
+    // follows type hashes, so an unrelated new type could otherwise reorder them. Pairs inside
+    // bevy_state's own entity-scoping systems (which we do not use) are left out.
+    use bevy::ecs::schedule::{LogLevel, ScheduleBuildSettings};
+    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
+    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
+    let mut found = Vec::new();
+    for label in labels {
+        app.edit_schedule(label, |s| {
+            s.set_build_settings(ScheduleBuildSettings { ambiguity_detection: LogLevel::Error, ..Default::default() });
+        });
+        if let Err(e) = app.world_mut().schedule_scope(label, |world, s| s.initialize(world).map_err(|e| e.to_string(s.graph(), world))) {
+            found.extend(e.lines().filter(|l| l.starts_with(" -- ") && !l.contains("_entities_")).map(|l| format!("{label:?}: {l}")));
+        }
+    }
+    assert!(found.is_empty(), "{}", found.join("\n"));
+}
+
+#[test]
 fn no_two_systems_of_the_tick_run_in_an_order_left_to_chance() {
     // Two systems with conflicting access and no order between them run in whichever order the
     // executor picks: a change elsewhere in the schedule could then change the run. Bevy's

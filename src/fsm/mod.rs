@@ -42,6 +42,20 @@ struct StateSystems;
 
 pub fn plugin(app: &mut App) {
     app.configure_sets(FixedUpdate, StateSystems.in_set(SimSystems::Decide).ambiguous_with(StateSystems));
+    // When both machines change state in one tick, G's exit, transition and entry run before
+    // S's, whatever order the schedule would otherwise pick (it follows type hashes, so an
+    // unrelated new type could reorder them and change the run).
+    {
+        use bevy::state::state::{EnterSchedules, ExitSchedules, TransitionSchedules};
+        app.configure_sets(
+            StateTransition,
+            (
+                ExitSchedules::<search::SearchState>::default().after(ExitSchedules::<HarvestState>::default()),
+                TransitionSchedules::<search::SearchState>::default().after(TransitionSchedules::<HarvestState>::default()),
+                EnterSchedules::<search::SearchState>::default().after(EnterSchedules::<HarvestState>::default()),
+            ),
+        );
+    }
     app.init_state::<HarvestState>()
         .init_resource::<Harvester>()
         .init_resource::<moves::GraspMoves>()
@@ -165,9 +179,15 @@ fn log(world: &mut World, event: Event) {
 }
 
 /// Registers the entry record of a state.
+/// Entering a state is recorded first, before the state's own entry systems
+/// ([`EntryRecorded`]).
 fn on_enter_record(app: &mut App, state: HarvestState) {
-    app.add_systems(OnEnter(state), record_entry(state));
+    app.add_systems(OnEnter(state), record_entry(state).in_set(EntryRecorded));
 }
+
+/// The entry into a state has been recorded: a state's own entry systems run after it.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct EntryRecorded;
 
 fn tick(world: &World) -> u64 {
     world.resource::<SimClock>().tick

@@ -10,7 +10,7 @@ use crate::sim::{Event, Graph};
 
 pub(super) fn plugin(app: &mut App) {
     on_enter_record(app, HarvestState::ToApple);
-    app.add_systems(OnEnter(HarvestState::ToApple), start)
+    app.add_systems(OnEnter(HarvestState::ToApple), start.after(super::EntryRecorded))
         .add_systems(FixedUpdate, follow_path.in_set(super::StateSystems).run_if(in_state(HarvestState::ToApple)));
 }
 
