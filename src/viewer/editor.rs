@@ -113,7 +113,6 @@ impl Editing {
     fn undo(&mut self) {
         let done = self.editor.undo();
         self.message = Some((if done { "Undone." } else { "Nothing to undo." }.to_owned(), false));
-        self.selected = self.selected.filter(|_| done && self.exists());
         self.sync_drafts();
         self.rebuild = true;
     }
@@ -121,15 +120,8 @@ impl Editing {
     fn redo(&mut self) {
         let done = self.editor.redo();
         self.message = Some((if done { "Redone." } else { "Nothing to redo." }.to_owned(), false));
-        self.selected = self.selected.filter(|_| self.exists());
         self.sync_drafts();
         self.rebuild = true;
-    }
-
-    /// Whether the selected part is still in the scene.
-    fn exists(&self) -> bool {
-        let Ok(scene) = self.editor.load() else { return false };
-        world_parts(&scene.spec, &scene.geometry).iter().any(|p| part_of(&scene, p.kind) == self.selected)
     }
 
     fn save(&mut self) -> bool {
@@ -183,7 +175,12 @@ fn redraw(mut commands: Commands, mut editing: ResMut<Editing>, drawn: Query<Ent
     for entity in &drawn {
         commands.entity(entity).despawn();
     }
-    for part in world_parts(&scene.spec, &scene.geometry) {
+    let parts = world_parts(&scene.spec, &scene.geometry);
+    // An undo or redo may have taken the selected part away.
+    if editing.selected.is_some_and(|selected| !parts.iter().any(|p| part_of(&scene, p.kind) == Some(selected))) {
+        editing.selected = None;
+    }
+    for part in parts {
         let transform = pose_to_transform(part.pose);
         commands.spawn((WorldPart { kind: part.kind, primitive: part.primitive, material: part.material }, transform, Drawn { part: part_of(&scene, part.kind), home: transform.translation }));
     }

@@ -56,23 +56,33 @@ pub enum Quality {
     Low,
 }
 
-/// Drawing and input on top of `SimPlugin`.
+/// A window showing a scene, as `view` asks: the scene's meshes, the orbit camera, the panels'
+/// egui, and the screenshot when one is asked for. What runs in it is added on top.
+fn scene_window(title: String, view: &ViewOptions) -> App {
+    let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
+    let mut app = App::new();
+    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+        .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
+        .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
+        .insert_resource(view.quality)
+        .insert_resource(camera::ViewFrom::named(view.look_through.as_deref()))
+        .add_plugins(bevy_egui::EguiPlugin::default())
+        .add_plugins((parts::plugin, camera::plugin));
+    if let Some(path) = &view.screenshot {
+        app.add_plugins(screenshot::plugin(path.clone(), view.frames));
+    }
+    app
+}
+
+/// Drawing and input on top of `SimPlugin` and [`scene_window`].
 pub struct ViewerPlugin {
     pub options: ViewOptions,
 }
 
 impl Plugin for ViewerPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(self.options.quality)
-            .insert_resource(camera::ViewFrom::named(self.options.look_through.as_deref()))
-            .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
-            .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
-            .add_plugins(bevy_egui::EguiPlugin::default())
-            .add_plugins((parts::plugin, camera::plugin, hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin))
+        app.add_plugins((hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin))
             .add_plugins((sandbox::plugin, inspect::plugin));
-        if let Some(path) = &self.options.screenshot {
-            app.add_plugins(screenshot::plugin(path.clone(), self.options.frames));
-        }
         if let Some(json) = self.options.report_at_end {
             app.insert_resource(ReportAtEnd { json, record: self.options.record.clone(), started: std::time::Instant::now() }).add_systems(Last, report_at_end);
         }
@@ -115,21 +125,15 @@ fn report_at_end(world: &mut World) {
 /// Returns false if the screenshot could not be taken.
 pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOptions) -> bool {
     let title = format!("Pomona — {}", if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() });
-    let window = Window {
-        title,
-        resolution: WindowResolution::new(view.size.0, view.size.1),
-        ..default()
-    };
     // One fixed tick per rendered frame (real time at 60 frames per second), as headless runs
     // step. Several ticks per frame give the same ticks too (tests/replay.rs checks it), for
     // faster speeds to come.
     let timestep = crate::sim::SimSettings::new(&scene, &options).timestep();
-    let mut app = App::new();
+    let mut app = scene_window(title, &view);
     if view.record.is_some() {
         app.insert_resource(crate::replay::record::Recorder::new(crate::app::recording_header(&scene, &options)));
     }
-    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
-        .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(timestep))
+    app.insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(timestep))
         .add_plugins(SimPlugin { scene, options })
         .add_plugins(ViewerPlugin { options: view });
     app.run().is_success()
@@ -138,23 +142,12 @@ pub fn run_viewer(scene: Arc<LoadedScene>, options: RunOptions, view: ViewOption
 /// Plays `timeline` (a recording of `scene`) from tick index `at`, paused, until the window
 /// closes (or the screenshot is saved). Returns false if the screenshot could not be taken.
 pub fn run_playback(scene: Arc<LoadedScene>, options: RunOptions, timeline: Arc<crate::replay::timeline::Timeline>, at: usize, view: ViewOptions) -> bool {
-    let title = format!("Pomona replay — {}", timeline.recording.header.scene_path);
-    let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
-    let mut app = App::new();
+    let mut app = scene_window(format!("Pomona replay — {}", timeline.recording.header.scene_path), &view);
     // No fixed tick runs: the scene is spawned, then the timeline moves it.
-    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
-        .insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(std::time::Duration::ZERO))
+    app.insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(std::time::Duration::ZERO))
         .add_plugins(SimPlugin { scene, options })
-        .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
-        .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
         .insert_resource(playback::Player::new(timeline, at))
-        .insert_resource(view.quality)
-        .insert_resource(camera::ViewFrom::named(view.look_through.as_deref()))
-        .add_plugins(bevy_egui::EguiPlugin::default())
-        .add_plugins((parts::plugin, camera::plugin, feeds::plugin, playback::plugin));
-    if let Some(path) = &view.screenshot {
-        app.add_plugins(screenshot::plugin(path.clone(), view.frames));
-    }
+        .add_plugins((feeds::plugin, playback::plugin));
     app.run().is_success()
 }
 
@@ -165,21 +158,10 @@ pub fn run_editor(editor: crate::scene::edit::SceneEditor, save_to: PathBuf, sel
     let scene = Arc::new(editor.load()?);
     let quality = if view.quality == Quality::Low { "low" } else { "high" };
     let viewer_args = ["--size".to_owned(), format!("{}x{}", view.size.0, view.size.1), "--quality".to_owned(), quality.to_owned()].to_vec();
-    let title = format!("Pomona editor — {}", save_to.display());
-    let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
-    let mut app = App::new();
-    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
-        .insert_resource(crate::sim::CurrentScene(scene))
-        .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
-        .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
-        .insert_resource(view.quality)
-        .init_resource::<camera::ViewFrom>()
-        .add_plugins(bevy_egui::EguiPlugin::default())
+    let mut app = scene_window(format!("Pomona editor — {}", save_to.display()), &view);
+    app.insert_resource(crate::sim::CurrentScene(scene))
         .add_systems(Startup, graph::draw_on_top)
-        .add_plugins((parts::plugin, camera::plugin, editor::plugin(editor, save_to, selected, viewer_args)));
-    if let Some(path) = &view.screenshot {
-        app.add_plugins(screenshot::plugin(path.clone(), view.frames));
-    }
+        .add_plugins(editor::plugin(editor, save_to, selected, viewer_args));
     Ok(app.run().is_success())
 }
 
