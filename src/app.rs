@@ -16,7 +16,7 @@ use crate::robot::Touched;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
 use crate::scene::LoadedScene;
-use crate::sim::{CurrentScene, EpisodeStatus, EventLog, GraspActivity, Graph, LoggedEvent, RunOptions, SimClock, SimRng, SimSettings, SimSystems, Strategy};
+use crate::sim::{CurrentScene, EpisodeStatus, EventLog, GraspActivity, Graph, LoggedEvent, RunOptions, SimClock, SimRng, SimSettings, SimSystems, SpawnSystems, Strategy};
 
 /// The headless simulation core. The viewer adds drawing and input on top; both run these systems.
 pub struct SimPlugin {
@@ -51,6 +51,7 @@ impl Plugin for SimPlugin {
             .init_resource::<EventLog>()
             .init_resource::<TickOpen>()
             .init_resource::<crate::sim::TimeSplit>()
+            .configure_sets(Startup, (SpawnSystems::World, SpawnSystems::Arms).chain())
             .add_systems(FixedFirst, open_tick)
             .add_systems(FixedUpdate, (physics_starts.after(SimSystems::Act).before(SimSystems::Physics), physics_ends.after(SimSystems::Physics).before(SimSystems::Audit)))
             .configure_sets(

@@ -131,6 +131,16 @@ pub struct TimeSplit {
     pub physics_started: Option<std::time::Instant>,
 }
 
+/// The start-up spawns, in one order. Rapier numbers colliders in the order they reach it, and
+/// the order in which it meets a body's contacts (so the last bits of where a falling apple
+/// comes to rest) follows those numbers: left unordered, the schedule's choice between the two
+/// would follow type hashes, and an unrelated new type could change a run.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SpawnSystems {
+    World,
+    Arms,
+}
+
 /// One fixed tick, in order. Rapier's own sets run inside `Physics`.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SimSystems {

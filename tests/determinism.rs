@@ -103,3 +103,72 @@ fn no_two_systems_of_the_tick_run_in_an_order_left_to_chance() {
         panic!("{e}");
     }
 }
+
+/// Records every pair of our (or rapier's) systems that both defer commands and have no order
+/// between them.
+/// Bevy's ambiguity check does not see these (commands are not an access), yet the schedule
+/// applies their commands in its own order among them, which follows type hashes: the order in
+/// which bodies and colliders reach rapier, and so a run, could then change with an unrelated
+/// new type.
+#[derive(Clone, Debug, Default)]
+struct UnorderedCommands(std::sync::Arc<std::sync::Mutex<Vec<String>>>);
+
+impl bevy::ecs::schedule::ScheduleBuildPass for UnorderedCommands {
+    type EdgeOptions = ();
+
+    fn add_dependency(&mut self, _: bevy::ecs::schedule::NodeId, _: bevy::ecs::schedule::NodeId, _: Option<&()>) {}
+
+    fn collapse_set(
+        &mut self,
+        _: bevy::ecs::schedule::SystemSetKey,
+        _: &indexmap::IndexSet<bevy::ecs::schedule::SystemKey, bevy::platform::hash::FixedHasher>,
+        _: &bevy::ecs::schedule::graph::DiGraph<bevy::ecs::schedule::NodeId>,
+    ) -> impl Iterator<Item = (bevy::ecs::schedule::NodeId, bevy::ecs::schedule::NodeId)> {
+        std::iter::empty()
+    }
+
+    fn build(
+        &mut self,
+        _: &mut World,
+        graph: &mut bevy::ecs::schedule::ScheduleGraph,
+        dependencies: bevy::ecs::schedule::FlattenedDependencies<'_>,
+    ) -> Result<(), bevy::ecs::schedule::ScheduleBuildError> {
+        use bevy::ecs::system::System;
+        let mut dag = bevy::ecs::schedule::graph::Dag::new();
+        *dag.graph_mut() = dependencies.graph().clone();
+        let analysis = dag.analyze().expect("the dependencies have no cycle");
+        // Ours and rapier's: bevy's own systems among themselves (a state's resources inserted,
+        // its scoped entities) spawn no body.
+        let deferring = |key| {
+            graph.systems.get(key).is_some_and(|s| {
+                let name = s.name().to_string();
+                s.has_deferred() && (name.starts_with("pomona::") || name.starts_with("bevy_rapier3d::"))
+            })
+        };
+        let mut found = self.0.lock().unwrap();
+        for &(a, b) in analysis.disconnected() {
+            if deferring(a) && deferring(b) {
+                let name = |key| graph.systems.get(key).map(|s| s.name().to_string()).unwrap_or_default();
+                found.push(format!("{} / {}", name(a), name(b)));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn no_two_systems_that_defer_commands_run_in_an_order_left_to_chance() {
+    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
+    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
+    let mut found = Vec::new();
+    for label in labels {
+        let pairs = UnorderedCommands::default();
+        let seen = pairs.0.clone();
+        app.edit_schedule(label, |s| {
+            s.add_build_pass(pairs.clone());
+        });
+        app.world_mut().schedule_scope(label, |world, s| s.initialize(world).expect("the schedule builds"));
+        found.extend(seen.lock().unwrap().iter().map(|p| format!("{label:?}: {p}")));
+    }
+    assert!(found.is_empty(), "{}", found.join("\n"));
+}

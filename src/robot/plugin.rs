@@ -19,7 +19,7 @@ use crate::world::{WorldPart, groups};
 
 pub(crate) fn plugin(app: &mut App) {
     app.init_resource::<ArmContacts>()
-        .add_systems(Startup, spawn_arms)
+        .add_systems(Startup, spawn_arms.in_set(crate::sim::SpawnSystems::Arms))
         .add_plugins(super::gripper::plugin)
         .add_systems(FixedUpdate, (step_arm_motion, place_arm_links, super::gripper::operate_grippers, super::gripper::carry_held_apples, crate::world::hand::carry_in_hand).chain().in_set(SimSystems::Act))
         .add_systems(FixedUpdate, record_arm_contacts.in_set(SimSystems::Audit));

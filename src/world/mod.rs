@@ -17,7 +17,7 @@ pub mod hand;
 pub(crate) fn plugin(app: &mut App) {
     app.add_plugins(hand::plugin)
         .init_resource::<Harvest>()
-        .add_systems(Startup, spawn_world)
+        .add_systems(Startup, spawn_world.in_set(crate::sim::SpawnSystems::World))
         .add_systems(FixedUpdate, settle_falling_apples.in_set(SimSystems::Settle));
 }
 
