@@ -16,7 +16,7 @@ use crate::robot::Touched;
 use crate::scene::ArmRole;
 use crate::scene::layout::PartKind;
 use crate::scene::LoadedScene;
-use crate::sim::{CurrentScene, EpisodeStatus, EventLog, GraspActivity, Graph, LoggedEvent, RunOptions, SimClock, SimRng, SimSettings, SimSystems, SpawnSystems, Strategy};
+use crate::sim::{CurrentScene, EpisodeStatus, EventLog, GraspActivity, Graph, LoggedEvent, RunOptions, SimClock, SimRng, SimSettings, SimSystems, SpawnSystems, Strategy, TakeInBodies};
 
 /// The headless simulation core. The viewer adds drawing and input on top; both run these systems.
 pub struct SimPlugin {
@@ -52,6 +52,7 @@ impl Plugin for SimPlugin {
             .init_resource::<TickOpen>()
             .init_resource::<crate::sim::TimeSplit>()
             .configure_sets(Startup, (SpawnSystems::World, SpawnSystems::Arms).chain())
+            .add_schedule(take_in_bodies())
             .add_systems(FixedFirst, open_tick)
             .add_systems(FixedUpdate, (physics_starts.after(SimSystems::Act).before(SimSystems::Physics), physics_ends.after(SimSystems::Physics).before(SimSystems::Audit)))
             .configure_sets(
@@ -85,6 +86,18 @@ impl Plugin for SimPlugin {
             )
             .add_plugins((crate::world::plugin, crate::robot::plugin, crate::sensing::plugin, crate::audit::plugin, crate::fsm::plugin));
     }
+}
+
+/// See [`TakeInBodies`]. The same systems run again at the start of every tick (in
+/// `PhysicsSet::SyncBackend`), where they find nothing left to take in.
+fn take_in_bodies() -> Schedule {
+    use bevy::transform::systems::{mark_dirty_trees, propagate_parent_transforms, sync_simple_transforms};
+    use bevy_rapier3d::plugin::systems::{init_colliders, init_joints, init_rigid_bodies};
+    let mut schedule = Schedule::new(TakeInBodies);
+    schedule
+        .set_executor(bevy::ecs::schedule::SingleThreadedExecutor::new())
+        .add_systems((mark_dirty_trees, propagate_parent_transforms, sync_simple_transforms, init_rigid_bodies, init_colliders, init_joints).chain());
+    schedule
 }
 
 /// Whether this fixed tick simulates: decided once, as it starts, so the tick that ends the
@@ -165,22 +178,27 @@ pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, record: 
     run_episode_with_hand(scene, options, record, &HandInputs::new(), progress)
 }
 
-/// A person's hand's moves, by the tick that makes them: (apple, action), in order.
-pub type HandInputs = std::collections::BTreeMap<u64, Vec<(usize, crate::world::hand::HandAction)>>;
+/// A person's hand's moves, by the tick that makes them, in order.
+pub type HandInputs = std::collections::BTreeMap<u64, Vec<crate::world::hand::HandMove>>;
 
 /// The hand's moves a recording holds, by the tick that made them.
 pub fn recorded_hand(recording: &crate::replay::Recording) -> HandInputs {
+    use crate::world::hand::{HandAction, HandMove};
     #[derive(serde::Deserialize)]
-    struct Hand {
+    struct OnApple {
         apple: usize,
-        action: crate::world::hand::HandAction,
+        action: HandAction,
     }
     let mut inputs = HandInputs::new();
     for t in &recording.ticks {
-        for e in t.events.iter().filter(|e| e.get("event").and_then(|v| v.as_str()) == Some("hand")) {
-            if let Ok(hand) = serde_json::from_value::<Hand>(e.clone()) {
-                inputs.entry(t.tick).or_default().push((hand.apple, hand.action));
-            }
+        for e in &t.events {
+            let on_apple = (e.get("event").and_then(|v| v.as_str()) == Some("hand")).then(|| serde_json::from_value::<OnApple>(e.clone()).ok()).flatten();
+            let what = match (on_apple, crate::replay::branch_turn(e)) {
+                (Some(h), _) => HandMove::Apple(h.apple, h.action),
+                (None, Some((branch, turn))) => HandMove::Branch(branch, turn),
+                (None, None) => continue,
+            };
+            inputs.entry(t.tick).or_default().push(what);
         }
     }
     inputs
@@ -200,8 +218,8 @@ pub fn run_episode_with_hand(scene: Arc<LoadedScene>, options: RunOptions, recor
     };
     while app.world().resource::<EpisodeStatus>().outcome.is_none() {
         let next = app.world().resource::<SimClock>().tick + 1;
-        for &(apple, action) in hand.get(&next).into_iter().flatten() {
-            crate::world::hand::request(app.world_mut(), apple, action);
+        for &what in hand.get(&next).into_iter().flatten() {
+            crate::world::hand::ask(app.world_mut(), what);
         }
         step_ticks(&mut app, 1);
         let tick = app.world().resource::<SimClock>().tick;

@@ -173,7 +173,7 @@ const KNOCKED_OFF_M: f64 = 0.1;
 pub type AppleFate = (Fate, String, Vec<usize>);
 
 /// Each real apple's fate, and the apple nodes that match none. Nodes are matched to the nearest
-/// real apple (where it grew) within two of its radii.
+/// real apple (where it grew, or where a pushed branch carried its stem) within two of its radii.
 pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
     let scene = world.resource::<CurrentScene>().0.clone();
     let whereabouts = apple_whereabouts(world);
@@ -193,6 +193,11 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
         }
         m
     };
+    // Where each apple hangs from its stem now: where it grew, unless a hand pushed its branch.
+    let hangs_at: Vec<DVec3> = {
+        let bends = &world.resource::<crate::world::hand::TreeBends>().bends;
+        (0..scene.geometry.apples.len()).map(|i| bends.hangs_at(&scene.geometry, i)).collect()
+    };
     let misses = world.resource::<GraspMisses>().0.clone();
     let harvester = world.resource::<Harvester>();
     let graph = world.resource::<Graph>();
@@ -201,7 +206,7 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
     let mut unmatched = Vec::new();
     for (n, node) in graph.nodes() {
         let Some(record) = &node.apple else { continue };
-        let nearest = scene.geometry.apples.iter().enumerate().map(|(i, a)| (i, a.position.distance(node.position), a.radius)).min_by(|a, b| a.1.total_cmp(&b.1));
+        let nearest = scene.geometry.apples.iter().enumerate().map(|(i, a)| (i, hangs_at[i].distance(node.position), a.radius)).min_by(|a, b| a.1.total_cmp(&b.1));
         match nearest {
             Some((i, d, r)) if d < 2.0 * r => matched[i].push(n.index()),
             _ => unmatched.push(NodeReport {
@@ -223,8 +228,8 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
                 AppleWhere::Fallen | AppleWhere::Falling => (Fate::DroppedOutsideBin, "let go, it missed the bin".to_owned()),
                 AppleWhere::Held => (Fate::NotAttempted, "still held when the episode ended".to_owned()),
                 AppleWhere::InHand => (Fate::MovedByHand, "in a person's hand when the episode ended".to_owned()),
-                AppleWhere::OnTree if positions[i].distance(scene.geometry.apples[i].position) > KNOCKED_OFF_M => {
-                    (Fate::KnockedOff, format!("{:.2} m from where it grew", positions[i].distance(scene.geometry.apples[i].position)))
+                AppleWhere::OnTree if positions[i].distance(hangs_at[i]) > KNOCKED_OFF_M => {
+                    (Fate::KnockedOff, format!("{:.2} m from where it hangs from its stem", positions[i].distance(hangs_at[i])))
                 }
                 AppleWhere::OnTree => {
                     let missed_by: Vec<f64> = misses.iter().filter(|m| m.1 == i).map(|m| m.2).collect();

@@ -131,14 +131,29 @@ pub struct TimeSplit {
     pub physics_started: Option<std::time::Instant>,
 }
 
-/// The start-up spawns, in one order. Rapier numbers colliders in the order they reach it, and
-/// the order in which it meets a body's contacts (so the last bits of where a falling apple
-/// comes to rest) follows those numbers: left unordered, the schedule's choice between the two
-/// would follow type hashes, and an unrelated new type could change a run.
+/// The start-up spawns, in one order: the world, then the arms.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SpawnSystems {
     World,
     Arms,
+}
+
+/// Rapier's intake of what was spawned since its last run: bevy_rapier's own start-of-tick
+/// systems that create bodies, colliders and joints, after the transform propagation they read.
+/// [`spawn_body`] runs it after each spawn, so that rapier numbers the parts in the order we spawn
+/// them. The order in which it meets contacts follows those numbers, and so do the last bits of
+/// any contact-rich motion (an apple landing on the bin's floor and wall at once). Left to its
+/// first tick, it would take them all in at once, in the order Bevy's queries meet their
+/// archetypes: that follows hashes of archetype ids, which differ wherever an app has other
+/// types (the viewer), so the viewer's run would part from the headless one.
+#[derive(bevy::ecs::schedule::ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct TakeInBodies;
+
+/// Spawns a physical part and hands it to rapier at once (see [`TakeInBodies`]).
+pub fn spawn_body(world: &mut World, bundle: impl Bundle) -> Entity {
+    let entity = world.spawn(bundle).id();
+    world.run_schedule(TakeInBodies);
+    entity
 }
 
 /// One fixed tick, in order. Rapier's own sets run inside `Physics`.
@@ -252,6 +267,10 @@ pub enum Event {
     /// A person's hand in the viewer moved an apple (scene index): `take`, `carry_to` a point,
     /// `let_go` at a velocity, or `knock_off`. Logged before the tick it acts in.
     Hand { apple: usize, action: crate::world::hand::HandAction },
+    /// A person's hand in the viewer pushed a branch (scene index) aside: it turned, with all
+    /// that grows from it, about its base by `turn` (a unit quaternion, x y z w). Logged before
+    /// the tick it acts in.
+    HandBranch { branch: usize, turn: [f32; 4] },
     /// The search arm's state machine changed state.
     SearchState { from: String, to: String },
     /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):

@@ -172,3 +172,46 @@ fn no_two_systems_that_defer_commands_run_in_an_order_left_to_chance() {
     }
     assert!(found.is_empty(), "{}", found.join("\n"));
 }
+
+#[test]
+fn rapier_numbers_bodies_and_colliders_in_the_order_the_scene_spawns_them() {
+    // Not in the order Bevy's queries meet their archetypes, which follows hashes of archetype
+    // ids and so differs between the viewer and a headless run (rapier's order of contacts
+    // follows these numbers).
+    use bevy_rapier3d::plugin::context::{RapierContextColliders, RapierRigidBodySet};
+    use pomona::robot::ArmLink;
+    use pomona::world::WorldPart;
+    for rel in ["scenes/lab.ron", "scenes/orchard.ron"] {
+        let scene = common::scene(rel);
+        let mut app = headless_app(scene.clone(), RunOptions::default());
+        step_ticks(&mut app, 1);
+        let world = app.world_mut();
+        let arm_of: Vec<(Entity, usize)> = world.query::<(Entity, &pomona::robot::Arm)>().iter(world).map(|(e, a)| (e, a.index)).collect();
+        let mut parts = world.query::<(Option<&WorldPart>, Option<&ArmLink>, Has<pomona::world::TreeBody>)>();
+        let mut contexts = world.query::<(&RapierContextColliders, &RapierRigidBodySet)>();
+        let (colliders, bodies) = contexts.single(world).unwrap();
+        let mut name = |entity: Option<Entity>| -> String {
+            let (part, link, tree) = parts.get(world, entity.expect("an entity per handle")).unwrap();
+            match (part, link, tree) {
+                (Some(p), _, _) => format!("{:?}", p.kind),
+                (_, Some(l), _) => format!("arm {} link {}", arm_of.iter().find(|(e, _)| *e == l.arm).unwrap().1, l.link),
+                (_, _, true) => "tree".into(),
+                _ => "something else".into(),
+            }
+        };
+        let collider_order: Vec<String> = colliders.colliders.iter().map(|(h, _)| name(colliders.collider_entity(h))).collect();
+        let body_order: Vec<String> = bodies.bodies.iter().map(|(h, _)| name(bodies.rigid_body_entity(h))).collect();
+        let world_parts: Vec<String> = pomona::scene::layout::world_parts(&scene.spec, &scene.geometry).iter().map(|p| format!("{:?}", p.kind)).collect();
+        let mut links = Vec::new();
+        for (index, model) in scene.robots.iter().enumerate() {
+            for (link, l) in model.links.iter().enumerate() {
+                links.push((format!("arm {index} link {link}"), !l.collisions.is_empty()));
+            }
+        }
+        let expected_colliders: Vec<String> = world_parts.iter().cloned().chain(links.iter().filter(|(_, c)| *c).map(|(n, _)| n.clone())).collect();
+        assert_eq!(collider_order, expected_colliders, "{rel}: colliders");
+        let fixed_or_apple = world_parts.iter().filter(|k| !k.starts_with("Branch") && !k.starts_with("Leaf")).cloned();
+        let expected_bodies: Vec<String> = std::iter::once("tree".to_string()).chain(fixed_or_apple).chain(links.iter().map(|(n, _)| n.clone())).collect();
+        assert_eq!(body_order, expected_bodies, "{rel}: bodies");
+    }
+}

@@ -139,10 +139,16 @@ fn a_recording_holds_the_hands_moves_and_verifies() {
     ask(&mut app, 0, HandAction::LetGo([0.5, -1.5, 0.0]));
     step_ticks(&mut app, 5);
     ask(&mut app, 1, HandAction::KnockOff);
+    // And a branch pushed aside, with the apple on it.
+    let twig = twig_of(&scene, 1);
+    for _ in 0..3 {
+        hand::push_branch(app.world_mut(), twig, Quat::from_rotation_x(-0.05).to_array());
+        step_ticks(&mut app, 1);
+    }
     run_to_end(&mut app);
     let recording = app.world().resource::<pomona::replay::record::Recorder>().recording();
     let moves: usize = pomona::app::recorded_hand(&recording).values().map(Vec::len).sum();
-    assert_eq!(moves, 13, "take, 10 carries, let go, knock off");
+    assert_eq!(moves, 16, "take, 10 carries, let go, knock off, 3 pushes");
     let bytes = recording.encode();
     let read = pomona::replay::Recording::decode(&bytes, "hand.replay").unwrap();
     assert_eq!(pomona::app::verify_recording(&read, "hand.replay", &pomona::scene::default_assets_dir()).unwrap(), None, "the hand's moves are made again, before the same ticks");
@@ -159,6 +165,82 @@ fn a_hand_cannot_take_an_apple_from_a_gripper_or_the_bin() {
     let picked = app.world().resource::<Harvest>().picked[0].0;
     ask(&mut app, picked, HandAction::Take);
     step_ticks(&mut app, 1);
-    assert_eq!(app.world().resource::<hand::HandRequests>().last_refused, Some((picked, hand::HandRefused::InBin)));
+    assert_eq!(app.world().resource::<hand::HandRequests>().last_refused, Some((hand::HandMove::Apple(picked, HandAction::Take), hand::HandRefused::InBin)));
     assert!(!app.world().resource::<EventLog>().0.iter().any(|e| matches!(e.event, pomona::sim::Event::Hand { .. })), "a refused move is not logged");
+}
+
+/// The smallest branch of the scene that apple `apple` grows from (not the trunk).
+fn twig_of(scene: &pomona::scene::LoadedScene, apple: usize) -> usize {
+    let bends = pomona::scene::bend::Bends::new(&scene.geometry);
+    (0..scene.geometry.branches.len())
+        .filter(|&b| bends.beyond(b).unwrap().apples.contains(&apple))
+        .min_by_key(|&b| bends.beyond(b).unwrap().branches.len())
+        .expect("the apple grows from a branch")
+}
+
+#[test]
+fn a_pushed_branch_carries_its_apples_collider_and_camera_surface_along() {
+    use bevy_rapier3d::prelude::RapierColliderHandle;
+    use pomona::scene::layout::PartKind;
+    use pomona::sensing::Surface;
+    let scene = common::scene("scenes/lab.ron");
+    let twig = twig_of(&scene, 0);
+    let mut app = headless_app(scene.clone(), RunOptions { seed: Some(5), ..Default::default() });
+    step_ticks(&mut app, 2);
+    let grown = pomona::scene::bend::grown_branch_pose(&scene.geometry, twig);
+    // Pushed sideways a little at a time, as a drag does: 0.3 rad about the vertical.
+    let step = Quat::from_rotation_z(0.03).to_array();
+    for _ in 0..10 {
+        hand::push_branch(app.world_mut(), twig, step);
+        step_ticks(&mut app, 1);
+    }
+    step_ticks(&mut app, 120);
+    let world = app.world_mut();
+    let bends = world.resource::<hand::TreeBends>().bends.clone();
+    assert_eq!(bends.turns, 10);
+    let logged = world.resource::<EventLog>().0.iter().filter(|e| matches!(e.event, pomona::sim::Event::HandBranch { .. })).count();
+    assert_eq!(logged, 10, "every push is logged");
+    let now = bends.pose(PartKind::Branch(twig), grown);
+    assert!(now.translation.distance(grown.translation) > 0.01, "the twig moved: {:?} to {:?}", grown.translation, now.translation);
+    // The twig's body and its rapier collider are where the bend says.
+    let (transform, handle) = world
+        .query::<(&pomona::world::WorldPart, &Transform, &RapierColliderHandle)>()
+        .iter(world)
+        .find(|(p, _, _)| p.kind == PartKind::Branch(twig))
+        .map(|(_, t, h)| (*t, *h))
+        .unwrap();
+    assert!(transform.translation.as_dvec3().distance(now.translation) < 1e-5);
+    let collider_at = {
+        let mut q = world.query::<&bevy_rapier3d::plugin::context::RapierContextColliders>();
+        let colliders = q.single(world).unwrap();
+        colliders.colliders.get(handle.0).unwrap().position().translation
+    };
+    assert!(Vec3::new(collider_at.x, collider_at.y, collider_at.z).as_dvec3().distance(now.translation) < 1e-4, "rapier's collider is at {collider_at:?}");
+    // The apple went with it, and still hangs from its stem: not knocked off.
+    let a_at = world.query::<(&Apple, &Transform)>().iter(world).find(|(a, _)| a.index == 0).map(|(_, t)| t.translation.as_dvec3()).unwrap();
+    assert!(a_at.distance(bends.hangs_at(&scene.geometry, 0)) < 0.01, "A at {a_at:?}, its stem now at {:?}", bends.hangs_at(&scene.geometry, 0));
+    assert!(a_at.distance(scene.geometry.apples[0].position) > 0.01, "A moved with its twig");
+    let (fates, _) = pomona::audit::apple_fates(world);
+    assert_ne!(fates[0].0, Fate::KnockedOff, "{:?}", fates[0]);
+    // The cameras' static layer has the twig where it is now, and no longer where it grew.
+    let surfaces = pomona::sensing::surfaces(world);
+    let layer = &surfaces.layers[0];
+    let shape = &layer.shapes[layer.owners.iter().position(|o| *o == Surface::Part(PartKind::Branch(twig))).unwrap()];
+    let down = |at: DVec3| shape.intersect((at + DVec3::Z).as_vec3(), Vec3::NEG_Z, 0.0, 2.0).is_some();
+    assert!(down(now.translation), "a ray down onto the twig's middle now meets it");
+    assert!(!down(grown.translation), "a ray down onto where its middle grew misses it");
+}
+
+#[test]
+fn a_push_of_no_branch_or_by_no_rotation_is_refused_and_not_logged() {
+    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions { seed: Some(5), ..Default::default() });
+    step_ticks(&mut app, 2);
+    hand::push_branch(app.world_mut(), 10_000, Quat::from_rotation_z(0.1).to_array());
+    step_ticks(&mut app, 1);
+    assert_eq!(app.world().resource::<hand::HandRequests>().last_refused.map(|r| r.1), Some(hand::HandRefused::NotABranch));
+    hand::push_branch(app.world_mut(), 0, [0.0; 4]);
+    step_ticks(&mut app, 1);
+    assert_eq!(app.world().resource::<hand::HandRequests>().last_refused.map(|r| r.1), Some(hand::HandRefused::NotATurn));
+    assert_eq!(app.world().resource::<hand::TreeBends>().bends.turns, 0);
+    assert!(!app.world().resource::<EventLog>().0.iter().any(|e| matches!(e.event, pomona::sim::Event::HandBranch { .. })));
 }

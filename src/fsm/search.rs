@@ -40,7 +40,7 @@ pub(super) fn plugin(app: &mut App) {
         .init_resource::<SearchArm>()
         .init_resource::<SearchSwept>()
         .init_resource::<HpircFocus>()
-        .add_systems(Startup, seed_search)
+        .add_systems(Startup, seed_search.after(crate::sim::SpawnSystems::Arms))
         .add_systems(FixedUpdate, search_step.in_set(SimSystems::Search));
 }
 

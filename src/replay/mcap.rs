@@ -68,6 +68,11 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
     send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, 0, &scene_update(0, dt, &parts, &playback.arms))?;
     let mut graph = GraphView::default();
     for (k, tick) in recording.ticks.iter().enumerate() {
+        // A hand's push of a branch acts first thing in its tick, before the cameras.
+        if playback.take_turns(tick) {
+            let bent: Vec<Part> = parts.iter().map(|p| Part { pose: playback.bends.pose(p.kind, p.pose), ..p.clone() }).collect();
+            send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, tick.tick, &scene_update(tick.tick, dt, &bent, &playback.arms))?;
+        }
         let mut changed = false;
         for event in &tick.events {
             if let Some((role, frame)) = frame_event(event) {
@@ -100,6 +105,9 @@ pub struct Playback<'a> {
     arms: ArmPoser<'a>,
     seed: u64,
     statics: std::sync::Arc<crate::sensing::surfaces::SurfaceLayer>,
+    /// The branches hands pushed so far.
+    bends: crate::scene::bend::Bends,
+    scene: &'a LoadedScene,
     /// In scene order.
     apples: Vec<ApplePose>,
     /// Per arm, in the order of the scene's arms.
@@ -117,7 +125,7 @@ impl<'a> Playback<'a> {
             Some(t) => arms.q_of(t)?,
             None => scene.robots.iter().map(|m| vec![0.0; m.actuated_joints().len()]).collect(),
         };
-        Ok(Self { arms, seed: recording.header.seed, statics: static_layer(&scene.spec, &scene.geometry), apples, q })
+        Ok(Self { arms, seed: recording.header.seed, statics: static_layer(&scene.spec, &scene.geometry), bends: crate::scene::bend::Bends::new(&scene.geometry), scene, apples, q })
     }
 
     /// `role`'s frame number `frame`, taken in the tick after the state held now: the camera's
@@ -127,6 +135,19 @@ impl<'a> Playback<'a> {
         let (spec, world_from_camera) = self.arms.camera(role, &self.q[role_index(&self.arms, role)]);
         let seed = spec.noise.then(|| noise_seed(self.seed, role, frame));
         (world_from_camera, render_camera(&surfaces, &world_from_camera, spec, seed))
+    }
+
+    /// Takes in the pushes of branches a tick's record logs (made first thing in that tick);
+    /// returns whether there were any.
+    pub fn take_turns(&mut self, tick: &TickRecord) -> bool {
+        let turns = tick.branch_turns();
+        for &(branch, turn) in &turns {
+            self.bends.turn(&self.scene.geometry, branch, DQuat::from_array(turn.map(f64::from)));
+        }
+        if !turns.is_empty() {
+            self.statics = crate::sensing::surfaces::bent_static_layer(&self.scene.spec, &self.scene.geometry, &self.bends);
+        }
+        !turns.is_empty()
     }
 
     /// Takes in a tick's record; returns the apples (scene indices) it moved.

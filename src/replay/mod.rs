@@ -69,6 +69,23 @@ pub struct TickRecord {
     pub checksum: u64,
 }
 
+impl TickRecord {
+    /// The branches a hand pushed in this tick, in order: (branch, turn).
+    pub fn branch_turns(&self) -> Vec<(usize, [f32; 4])> {
+        self.events.iter().filter_map(branch_turn).collect()
+    }
+}
+
+/// The push of a branch a `hand_branch` event logs: (branch, turn).
+pub fn branch_turn(event: &serde_json::Value) -> Option<(usize, [f32; 4])> {
+    #[derive(Deserialize)]
+    struct Turn {
+        branch: usize,
+        turn: [f32; 4],
+    }
+    (event.get("event").and_then(|v| v.as_str()) == Some("hand_branch")).then(|| serde_json::from_value::<Turn>(event.clone()).ok().map(|t| (t.branch, t.turn))).flatten()
+}
+
 /// A recording in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Recording {

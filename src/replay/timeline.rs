@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use serde_json::Value;
 
-use super::{ArmRecord, Recording};
+use super::{ArmRecord, Recording, TickRecord};
 use crate::planning::hpirc::{LatestTrees, TreeGrowth};
 
 /// Ticks between keyframes: two simulated seconds.
@@ -147,6 +147,12 @@ impl Timeline {
 
     /// The state after tick index `k` (clamped to the last): its keyframe, then at most
     /// [`KEYFRAME_TICKS`] records.
+    /// The branches a hand pushed, up to and with tick index `k`, in order: (branch, turn), as
+    /// `world::hand` made them (see `scene::bend`).
+    pub fn branch_turns(&self, k: usize) -> Vec<(usize, [f32; 4])> {
+        self.recording.ticks.iter().take(k.saturating_add(1)).flat_map(TickRecord::branch_turns).collect()
+    }
+
     pub fn moment(&self, k: usize) -> Option<Moment> {
         let k = k.min(self.len().checked_sub(1)?);
         let key = &self.keyframes[k / KEYFRAME_TICKS];

@@ -11,7 +11,7 @@ use glam::{DAffine3, DQuat};
 
 use super::kinematics::{ArmKinematics, link_poses};
 use super::model::{LinkGeometry, LinkShape, RobotModel};
-use crate::sim::{CurrentScene, Event, EventLog, GraspActivity, SimClock, SimSettings, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, GraspActivity, SimClock, SimSettings, SimSystems, spawn_body};
 use crate::motion::{MotionLimits, Motion, MoveError, MoveStatus};
 use crate::scene::layout::PartKind;
 use crate::scene::{ArmRole, ScanSpec};
@@ -129,8 +129,10 @@ fn link_collider(shapes: &[LinkShape]) -> Option<Collider> {
     (!parts.is_empty()).then(|| Collider::compound(parts))
 }
 
-fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
-    let scene = &scene.0;
+/// Spawns both arms' links one by one, each handed to rapier at once: see
+/// [`crate::sim::TakeInBodies`].
+fn spawn_arms(world: &mut World) {
+    let scene = world.resource::<CurrentScene>().0.clone();
     for (index, (spec, model)) in scene.spec.arms.iter().zip(&scene.robots).enumerate() {
         // Scene validation checked that both links exist.
         let tcp = ArmKinematics::new(model, spec.tcp_link(model)).expect("validated TCP link");
@@ -156,29 +158,34 @@ fn spawn_arms(mut commands: Commands, scene: Res<CurrentScene>) {
         arm.update_poses();
         let poses = link_poses(model, &arm.q);
         let world_from_base = arm.world_from_base;
-        let arm_entity = commands.spawn((Name::new(format!("{} arm", spec.role.name())), Transform::IDENTITY)).id();
+        let arm_entity = world.spawn((Name::new(format!("{} arm", spec.role.name())), Transform::IDENTITY)).id();
         for (link_index, link) in model.links.iter().enumerate() {
             let transform = affine_to_transform(&(world_from_base * poses[link_index]));
-            let mut entity = commands.spawn((
+            let body = (
                 Name::new(format!("{} {}", spec.role.name(), link.name)),
                 ArmLink { arm: arm_entity, link: link_index, visuals: link.visuals.clone() },
                 RigidBody::KinematicPositionBased,
                 transform,
-            ));
-            arm.links.push(entity.id());
-            if let Some(collider) = link_collider(&link.collisions) {
-                entity.insert((
-                    collider,
-                    arm_groups(spec.role),
-                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_STATIC | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
-                ));
-            }
+            );
+            let entity = match link_collider(&link.collisions) {
+                Some(collider) => spawn_body(
+                    world,
+                    (
+                        body,
+                        collider,
+                        arm_groups(spec.role),
+                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_STATIC | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
+                    ),
+                ),
+                None => spawn_body(world, body),
+            };
+            arm.links.push(entity);
         }
         let role = arm.role;
-        commands.entity(arm_entity).insert(arm);
+        world.entity_mut(arm_entity).insert(arm);
         // Only G carries a gripper (the paper's S "is identical to G, except it is not equipped with a gripper").
         if role == ArmRole::Grasp {
-            commands.entity(arm_entity).insert(super::gripper::Gripper::default());
+            world.entity_mut(arm_entity).insert(super::gripper::Gripper::default());
         }
     }
 }

@@ -2,6 +2,7 @@
 //! Pure: no Bevy. Loading a scene also loads its arms' URDFs (`robot::model`, pure too), so that a
 //! bad URDF is reported like any other scene error.
 
+pub mod bend;
 pub mod edit;
 pub mod layout;
 mod locate;

@@ -1,6 +1,6 @@
 //! Gathers the scene's surfaces for the cameras and renders an arm's view. The tree, bin, ground
-//! and pedestals never move, so their BVH is built once; apples and arm links are gathered from
-//! their bodies at each capture.
+//! and pedestals stand still, so their BVH is built once, and again only after a hand pushed a
+//! branch; apples and arm links are gathered from their bodies at each capture.
 
 use std::sync::Arc;
 
@@ -9,7 +9,7 @@ use glam::DAffine3;
 
 use super::camera::{DepthRange, Frame};
 use super::detect::{Detection, detect};
-use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, noise_seed, render_camera, static_layer};
+use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
 use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
 use crate::scene::layout::{PartKind, Pose};
@@ -18,11 +18,15 @@ use crate::world::WorldPart;
 
 pub fn plugin(app: &mut App) {
     let scene = app.world().resource::<CurrentScene>().0.clone();
-    app.insert_resource(StaticSurfaces(static_layer(&scene.spec, &scene.geometry))).init_resource::<SensorFrames>();
+    app.insert_resource(StaticSurfaces { layer: static_layer(&scene.spec, &scene.geometry), turns: 0 }).init_resource::<SensorFrames>();
 }
 
+/// The static layer, as of this many turns of hands on the tree's branches.
 #[derive(Resource, Debug)]
-struct StaticSurfaces(Arc<SurfaceLayer>);
+struct StaticSurfaces {
+    layer: Arc<SurfaceLayer>,
+    turns: u64,
+}
 
 /// Frames rendered so far by each arm's camera: numbers each frame's noise draw.
 #[derive(Resource, Debug, Default)]
@@ -33,7 +37,13 @@ pub struct SensorFrames {
 
 /// The surfaces as they are now in `world`.
 pub fn surfaces(world: &mut World) -> Surfaces {
-    let static_layer = world.resource::<StaticSurfaces>().0.clone();
+    let turns = world.resource::<crate::world::hand::TreeBends>().bends.turns;
+    if world.resource::<StaticSurfaces>().turns != turns {
+        let scene = world.resource::<CurrentScene>().0.clone();
+        let layer = bent_static_layer(&scene.spec, &scene.geometry, &world.resource::<crate::world::hand::TreeBends>().bends);
+        *world.resource_mut::<StaticSurfaces>() = StaticSurfaces { layer, turns };
+    }
+    let static_layer = world.resource::<StaticSurfaces>().layer.clone();
     let apples: Vec<ApplePose> = world
         .query::<(&WorldPart, &Transform)>()
         .iter(world)

@@ -106,7 +106,16 @@ fn to_affine3a(pose: &DAffine3) -> Affine3A {
 
 /// Everything but the apples and the arms: the layer that never moves.
 pub fn static_layer(spec: &SceneSpec, geometry: &SceneGeometry) -> Arc<SurfaceLayer> {
-    let items = world_parts(spec, geometry)
+    static_layer_of(world_parts(spec, geometry))
+}
+
+/// The static layer with the tree as hands have bent it.
+pub fn bent_static_layer(spec: &SceneSpec, geometry: &SceneGeometry, bends: &crate::scene::bend::Bends) -> Arc<SurfaceLayer> {
+    static_layer_of(world_parts(spec, geometry).into_iter().map(|p| crate::scene::layout::Part { pose: bends.pose(p.kind, p.pose), ..p }).collect())
+}
+
+fn static_layer_of(parts: Vec<crate::scene::layout::Part>) -> Arc<SurfaceLayer> {
+    let items = parts
         .iter()
         .filter(|p| !matches!(p.kind, PartKind::Apple(_)))
         .map(|p| (primitive_shape(p.primitive, &p.pose), p.material, p.material.instance_color(p.kind.key()), Surface::Part(p.kind)))

@@ -132,11 +132,36 @@ fn advance(mut player: ResMut<Player>) {
 }
 
 /// Puts the arms and apples where the moment has them.
-fn show(mut player: ResMut<Player>, mut shown: ResMut<Shown>, mut arms: Query<&mut Arm>, mut parts: Query<(&WorldPart, &mut Transform)>) {
+fn show(
+    mut player: ResMut<Player>,
+    mut shown: ResMut<Shown>,
+    mut arms: Query<&mut Arm>,
+    mut parts: Query<(&WorldPart, &mut Transform)>,
+    scene: Res<crate::sim::CurrentScene>,
+    mut turns_shown: Local<usize>,
+) {
     if player.shown == Some(player.at) {
         return;
     }
     let Some(moment) = player.timeline.moment(player.at) else { return };
+    // Branches a hand pushed aside, as they were at this moment.
+    let turns = player.timeline.branch_turns(player.at);
+    if turns.len() != *turns_shown {
+        let geometry = &scene.0.geometry;
+        let mut bends = crate::scene::bend::Bends::new(geometry);
+        for (branch, turn) in &turns {
+            bends.turn(geometry, *branch, glam::DQuat::from_array(turn.map(f64::from)));
+        }
+        let grown: std::collections::BTreeMap<_, _> = crate::scene::layout::world_parts(&scene.0.spec, geometry).into_iter().map(|p| (p.kind, p.pose)).collect();
+        for (part, mut transform) in &mut parts {
+            if matches!(part.kind, PartKind::Branch(_) | PartKind::Leaf(_))
+                && let Some(pose) = grown.get(&part.kind)
+            {
+                *transform = crate::world::pose_to_transform(bends.pose(part.kind, *pose));
+            }
+        }
+        *turns_shown = turns.len();
+    }
     for mut arm in &mut arms {
         if let Some(record) = moment.arms.iter().find(|r| r.role == arm.role.name()) {
             // A recording's joints are ones the arm had; `place_arm_links` is not running, so the

@@ -1,14 +1,17 @@
 //! The sandbox: a person's hand in the running harvest. Ctrl + left-drag an apple to take it off
 //! its stem and carry it; let go to drop it, or let go while moving to throw it. Ctrl +
-//! right-click an apple to knock it off its stem. The moves are `world::hand`'s requests, made
-//! by the next tick, as the tests and `replay --verify` make them; this module only turns the
-//! mouse into them.
+//! right-click an apple to knock it off its stem. Ctrl + left-drag a branch to push it aside: it
+//! turns about its base, with all that grows from it, and stays where it is let go. The moves
+//! are `world::hand`'s requests, made by the next tick, as the tests and `replay --verify` make
+//! them; this module only turns the mouse into them.
 
 use bevy::prelude::*;
 
 use super::camera::PointerRay;
-use crate::scene::layout::Primitive;
-use crate::world::hand::{self, HandAction};
+use crate::scene::layout::{PartKind, Pose, Primitive};
+use crate::sensing::primitive_shape;
+use crate::sim::CurrentScene;
+use crate::world::hand::{self, HandAction, TreeBends};
 use crate::world::{Apple, WorldPart};
 
 pub(super) fn plugin(app: &mut App) {
@@ -19,8 +22,18 @@ pub(super) fn plugin(app: &mut App) {
 #[derive(Resource, Debug, Default)]
 pub(super) struct Hand {
     holding: Option<Holding>,
+    pushing: Option<Pushing>,
     /// The last thing the hand was refused, for the control panel.
     pub message: Option<String>,
+}
+
+/// A branch in the hand: the point grabbed (where it is now), moved in the plane this far in
+/// front of the view, metres.
+#[derive(Debug)]
+struct Pushing {
+    branch: usize,
+    grip: Vec3,
+    depth: f32,
 }
 
 #[derive(Debug)]
@@ -70,6 +83,16 @@ fn use_hand(world: &mut World) {
     };
     let ctrl = world.resource::<ButtonInput<KeyCode>>().any_pressed([KeyCode::ControlLeft, KeyCode::ControlRight]);
     let dt = world.resource::<Time<Real>>().delta_secs().max(1e-3);
+    if let Some(pushing) = world.resource_mut::<Hand>().pushing.take() {
+        if left_down {
+            let pushing = match ray {
+                Some(ray) => push(world, pushing, ray, forward),
+                None => pushing,
+            };
+            world.resource_mut::<Hand>().pushing = Some(pushing);
+        }
+        return;
+    }
     let holding = world.resource_mut::<Hand>().holding.take();
     if let Some(mut held) = holding {
         if !left_down {
@@ -93,7 +116,16 @@ fn use_hand(world: &mut World) {
     }
     let Some(ray) = ray.filter(|_| ctrl && (left_pressed || right_pressed)) else { return };
     let spheres = apple_spheres(world);
-    let Some((entity, _)) = apple_under(ray, spheres.iter().copied()) else { return };
+    let apple = apple_under(ray, spheres.iter().copied());
+    if left_pressed
+        && let Some((branch, along)) = branch_under(world, ray)
+        && apple.is_none_or(|(_, a)| along < a)
+    {
+        let grip = ray.origin + *ray.direction * along;
+        world.resource_mut::<Hand>().pushing = Some(Pushing { branch, grip, depth: (grip - ray.origin).dot(forward) });
+        return;
+    }
+    let Some((entity, _)) = apple else { return };
     if let Some(why) = hand::refusal(world, entity) {
         world.resource_mut::<Hand>().message = Some(format!("The hand cannot take that apple: {why}."));
         return;
@@ -107,4 +139,40 @@ fn use_hand(world: &mut World) {
     } else {
         hand::request(world, index, HandAction::KnockOff);
     }
+}
+
+/// The nearest branch the ray meets, where it is now, with the distance along the ray.
+fn branch_under(world: &mut World, ray: Ray3d) -> Option<(usize, f32)> {
+    let mut q = world.query::<(&WorldPart, &Transform)>();
+    q.iter(world)
+        .filter_map(|(part, t)| match part.kind {
+            PartKind::Branch(i) => {
+                let shape = primitive_shape(part.primitive, &Pose { translation: t.translation.as_dvec3(), rotation: t.rotation.as_dquat() });
+                shape.intersect(ray.origin, *ray.direction, 0.0, 100.0).map(|(along, _)| (i, along))
+            }
+            _ => None,
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// Turns the branch in the hand about its base so that the point grabbed follows the pointer
+/// (kept at its distance from the base), and returns where that point is then.
+fn push(world: &mut World, mut pushing: Pushing, ray: Ray3d, forward: Vec3) -> Pushing {
+    let along = ray.direction.dot(forward);
+    if along <= 1e-3 {
+        return pushing;
+    }
+    let at = ray.origin + *ray.direction * (pushing.depth / along);
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let Some(base) = world.resource::<TreeBends>().bends.base(&scene.geometry, pushing.branch).map(|b| b.as_vec3()) else { return pushing };
+    let (from, to) = (pushing.grip - base, at - base);
+    if from.length() < 0.01 || to.length() < 0.01 {
+        return pushing;
+    }
+    let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
+    if turn.angle_between(Quat::IDENTITY) > 1e-4 {
+        hand::push_branch(world, pushing.branch, turn.to_array());
+        pushing.grip = base + turn * from;
+    }
+    pushing
 }

@@ -1,5 +1,6 @@
 //! A person's hand in the running scene (the viewer's sandbox): an apple taken off its stem,
-//! carried, then dropped or thrown; or knocked off its stem. The harvest must cope, as the
+//! carried, then dropped or thrown; knocked off its stem; or a branch pushed aside, with all that
+//! grows from it (`scene::bend`). The harvest must cope, as the
 //! paper says it should: an apple missing where G expects it turns its node green, and one that
 //! was moved is found again as a new detection. An apple a hand moved never counts as picked,
 //! wherever it comes to rest, unless a gripper takes it up again afterwards.
@@ -13,32 +14,77 @@
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
-use super::{Apple, Fallen, Falling, Harvest, Held, InBin, groups, groups_of};
+use glam::DQuat;
+
+use super::{Apple, Fallen, Falling, Harvest, Held, InBin, WorldPart, groups, groups_of, stem_joint};
+use crate::scene::bend::Bends;
+use crate::scene::layout::{PartKind, Pose, world_parts};
+use crate::scene::tree::stem_top;
 use crate::scene::Material;
-use crate::sim::{Event, EventLog, SimClock, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, SimClock, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
-    app.init_resource::<HandRequests>().add_systems(FixedUpdate, make_requested_moves.in_set(SimSystems::Hand));
+    let scene = app.world().resource::<CurrentScene>().0.clone();
+    app.init_resource::<HandRequests>()
+        .insert_resource(TreeBends::new(&scene))
+        .add_systems(FixedUpdate, make_requested_moves.in_set(SimSystems::Hand));
 }
 
-/// Moves asked for since the last tick, in order: (apple's scene index, move); and the last move
-/// refused, with why.
+/// A hand's move: on an apple, or a push of a branch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HandMove {
+    /// On the apple of this scene index.
+    Apple(usize, HandAction),
+    /// Turns the branch of this scene index, and all that grows from it, about the branch's base
+    /// by this rotation (a unit quaternion, x y z w).
+    Branch(usize, [f32; 4]),
+}
+
+/// Moves asked for since the last tick, in order; and the last move refused, with why.
 #[derive(Resource, Debug, Default)]
 pub struct HandRequests {
-    pending: Vec<(usize, HandAction)>,
-    pub last_refused: Option<(usize, HandRefused)>,
+    pending: Vec<HandMove>,
+    pub last_refused: Option<(HandMove, HandRefused)>,
+}
+
+/// The tree as hands have bent it, and the poses its branches and leaves grew in.
+#[derive(Resource, Debug)]
+pub struct TreeBends {
+    pub bends: Bends,
+    grown: std::collections::BTreeMap<PartKind, Pose>,
+}
+
+impl TreeBends {
+    fn new(scene: &crate::scene::LoadedScene) -> Self {
+        let grown = world_parts(&scene.spec, &scene.geometry).into_iter().filter(|p| matches!(p.kind, PartKind::Branch(_) | PartKind::Leaf(_))).map(|p| (p.kind, p.pose)).collect();
+        TreeBends { bends: Bends::new(&scene.geometry), grown }
+    }
 }
 
 /// Asks for `action` on the apple of scene index `apple`, at the next tick.
 pub fn request(world: &mut World, apple: usize, action: HandAction) {
-    world.resource_mut::<HandRequests>().pending.push((apple, action));
+    ask(world, HandMove::Apple(apple, action));
+}
+
+/// Asks for branch `branch` to be turned about its base by `turn` (x y z w), at the next tick.
+pub fn push_branch(world: &mut World, branch: usize, turn: [f32; 4]) {
+    ask(world, HandMove::Branch(branch, turn));
+}
+
+/// Asks for `what`, at the next tick.
+pub fn ask(world: &mut World, what: HandMove) {
+    world.resource_mut::<HandRequests>().pending.push(what);
 }
 
 fn make_requested_moves(world: &mut World) {
     let pending = std::mem::take(&mut world.resource_mut::<HandRequests>().pending);
-    for (apple, action) in pending {
-        if let Err(why) = act(world, apple, action) {
-            world.resource_mut::<HandRequests>().last_refused = Some((apple, why));
+    for what in pending {
+        let done = match what {
+            HandMove::Apple(apple, action) => act(world, apple, action),
+            HandMove::Branch(branch, turn) => push(world, branch, turn),
+        };
+        if let Err(why) = done {
+            world.resource_mut::<HandRequests>().last_refused = Some((what, why));
         }
     }
 }
@@ -93,6 +139,10 @@ pub enum HandRefused {
     HeldByGripper,
     #[error("it rests in the bin: it is picked")]
     InBin,
+    #[error("that is not a branch")]
+    NotABranch,
+    #[error("that turn is not a rotation")]
+    NotATurn,
 }
 
 /// A stem joint with no locked axis: the apple hangs from nothing. Freed rather than removed,
@@ -184,6 +234,57 @@ fn knock_off(world: &mut World, apple: Entity) -> Result<(), HandRefused> {
     let index = free_apple(world, apple)?;
     world.entity_mut(apple).insert(Falling { still_ticks: 0 });
     log(world, index, HandAction::KnockOff);
+    Ok(())
+}
+
+/// Turns branch `branch` and all that grows from it about the branch's base. Branches and leaves
+/// go to their bent poses (computed from where they grew, in f64); apples still on their stems
+/// turn with them and their stems' anchors move. Transforms and global transforms are both set,
+/// so that rapier takes the new poses in this very tick, whatever the frame rate.
+fn push(world: &mut World, branch: usize, turn: [f32; 4]) -> Result<(), HandRefused> {
+    let rotation = DQuat::from_array(turn.map(f64::from));
+    if !rotation.is_finite() || (rotation.length() - 1.0).abs() > 1e-3 {
+        return Err(HandRefused::NotATurn);
+    }
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let geometry = &scene.geometry;
+    let (pivot, beyond) = {
+        let mut tree = world.resource_mut::<TreeBends>();
+        let pivot = tree.bends.base(geometry, branch).ok_or(HandRefused::NotABranch)?;
+        (pivot, tree.bends.turn(geometry, branch, rotation).ok_or(HandRefused::NotABranch)?.clone())
+    };
+    let rotation = rotation.normalize();
+    let moved = |kind: PartKind| match kind {
+        PartKind::Branch(i) => beyond.branches.binary_search(&i).is_ok(),
+        PartKind::Leaf(i) => beyond.leaves.binary_search(&i).is_ok(),
+        _ => false,
+    };
+    let poses: Vec<(PartKind, Pose)> = {
+        let tree = world.resource::<TreeBends>();
+        tree.grown.iter().filter(|(k, _)| moved(**k)).map(|(k, grown)| (*k, tree.bends.pose(*k, *grown))).collect()
+    };
+    let mut parts = world.query::<(&WorldPart, &mut Transform, &mut GlobalTransform)>();
+    for (part, mut transform, mut global) in parts.iter_mut(world) {
+        if let Ok(i) = poses.binary_search_by_key(&part.kind, |(k, _)| *k) {
+            *transform = super::pose_to_transform(poses[i].1);
+            *global = GlobalTransform::from(*transform);
+        }
+    }
+    let anchors: Vec<(usize, glam::DVec3)> = {
+        let tree = world.resource::<TreeBends>();
+        beyond.apples.iter().map(|&i| (i, tree.bends.with_stem(i, stem_top(&geometry.apples[i])))).collect()
+    };
+    let mut on_stems = world.query_filtered::<(&Apple, &mut Transform, &mut GlobalTransform, &mut ImpulseJoint), (Without<Held>, Without<InHand>, Without<InBin>, Without<Fallen>, Without<Falling>, Without<ByHand>)>();
+    for (apple, mut transform, mut global, mut joint) in on_stems.iter_mut(world) {
+        let Some(&(_, anchor)) = anchors.iter().find(|(i, _)| *i == apple.index) else { continue };
+        transform.translation = (pivot + rotation * (transform.translation.as_dvec3() - pivot)).as_vec3();
+        transform.rotation = (rotation * transform.rotation.as_dquat()).normalize().as_quat();
+        *global = GlobalTransform::from(*transform);
+        let grown = &geometry.apples[apple.index];
+        *joint = stem_joint(joint.parent, anchor, stem_top(grown) - grown.position);
+    }
+    let tick = world.resource::<SimClock>().tick;
+    world.resource_mut::<EventLog>().push(tick, Event::HandBranch { branch, turn });
     Ok(())
 }
 

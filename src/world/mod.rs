@@ -7,7 +7,7 @@
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
-use crate::sim::{CurrentScene, Event, EventLog, SimClock, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, SimClock, SimSystems, spawn_body};
 use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
@@ -158,9 +158,11 @@ fn groups_of(material: Material) -> CollisionGroups {
     }
 }
 
-fn spawn_world(mut commands: Commands, scene: Res<CurrentScene>) {
-    let scene = &scene.0;
-    let tree = commands.spawn((Name::new("tree"), TreeBody, RigidBody::Fixed, Transform::IDENTITY)).id();
+/// Spawns the scene's parts one by one, each handed to rapier at once: see
+/// [`crate::sim::TakeInBodies`].
+fn spawn_world(world: &mut World) {
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let tree = spawn_body(world, (Name::new("tree"), TreeBody, RigidBody::Fixed, Transform::IDENTITY));
     for part in world_parts(&scene.spec, &scene.geometry) {
         let Part { kind, primitive, pose, material } = part;
         let common = (
@@ -171,30 +173,33 @@ fn spawn_world(mut commands: Commands, scene: Res<CurrentScene>) {
         );
         match kind {
             PartKind::Ground | PartKind::BinWall(_) | PartKind::Pedestal(_) => {
-                commands.spawn((Name::new(format!("{kind:?}")), RigidBody::Fixed, common));
+                spawn_body(world, (Name::new(format!("{kind:?}")), RigidBody::Fixed, common));
             }
             PartKind::Branch(_) | PartKind::Leaf(_) => {
-                commands.spawn((common, ChildOf(tree)));
+                spawn_body(world, (common, ChildOf(tree)));
             }
             PartKind::Apple(index) => {
                 let apple = &scene.geometry.apples[index];
                 let stem = stem_top(apple);
-                let joint = SphericalJointBuilder::new()
-                    .local_anchor1(stem.as_vec3())
-                    .local_anchor2((stem - apple.position).as_vec3());
-                commands.spawn((
+                spawn_body(world, (
                     Name::new(apple.label.clone().map_or(format!("apple {index}"), |l| format!("apple {l}"))),
                     Apple { index, label: apple.label.clone() },
                     RigidBody::Dynamic,
                     ColliderMassProperties::Density(APPLE_DENSITY),
                     Damping { linear_damping: 0.5, angular_damping: 2.0 },
                     Velocity::default(),
-                    ImpulseJoint::new(tree, joint),
+                    stem_joint(tree, stem, stem - apple.position),
                     common,
                 ));
             }
         }
     }
+}
+
+/// An apple's stem: a spherical joint from `anchor` in the tree's frame (the world's) to
+/// `on_apple` in the apple's.
+fn stem_joint(tree: Entity, anchor: glam::DVec3, on_apple: glam::DVec3) -> ImpulseJoint {
+    ImpulseJoint::new(tree, SphericalJointBuilder::new().local_anchor1(anchor.as_vec3()).local_anchor2(on_apple.as_vec3()))
 }
 
 /// Pose of every scene part, sorted by part: the simulation state the determinism checks compare.
