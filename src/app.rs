@@ -175,7 +175,7 @@ pub struct EpisodeRun {
 
 /// [`run_episode`], also returning the episode's event log, and recording it if `record`.
 pub fn run_episode_logged(scene: Arc<LoadedScene>, options: RunOptions, record: bool, progress: impl FnMut(f64)) -> EpisodeRun {
-    run_episode_with_hand(scene, options, record, &HandInputs::new(), progress)
+    run_episode_with_hand(scene, options, record, &HandInputs::new(), None, progress)
 }
 
 /// A person's hand's moves, by the tick that makes them, in order.
@@ -204,8 +204,9 @@ pub fn recorded_hand(recording: &crate::replay::Recording) -> HandInputs {
     inputs
 }
 
-/// [`run_episode_logged`], with a hand making `hand`'s moves in their ticks.
-pub fn run_episode_with_hand(scene: Arc<LoadedScene>, options: RunOptions, record: bool, hand: &HandInputs, mut progress: impl FnMut(f64)) -> EpisodeRun {
+/// [`run_episode_logged`], with a hand making `hand`'s moves in their ticks, and stopped after
+/// tick `stop_after` if it has not ended by then (as a viewer's window closed early stops it).
+pub fn run_episode_with_hand(scene: Arc<LoadedScene>, options: RunOptions, record: bool, hand: &HandInputs, stop_after: Option<u64>, mut progress: impl FnMut(f64)) -> EpisodeRun {
     let started = Instant::now();
     let header = record.then(|| recording_header(&scene, &options));
     let mut app = headless_app(scene, options);
@@ -226,6 +227,9 @@ pub fn run_episode_with_hand(scene: Arc<LoadedScene>, options: RunOptions, recor
         if tick.is_multiple_of(60) {
             progress(tick as f64 / max_ticks.max(1) as f64);
         }
+        if stop_after.is_some_and(|last| tick >= last) {
+            app.world_mut().resource_mut::<EpisodeStatus>().finish(Outcome::Stopped, tick);
+        }
     }
     let report = report(app.world_mut(), started.elapsed().as_secs_f64());
     let recording = app.world().get_resource::<crate::replay::record::Recorder>().map(|r| r.recording());
@@ -244,6 +248,7 @@ pub fn recording_header(scene: &LoadedScene, options: &RunOptions) -> crate::rep
         strategy: settings.strategy.name().to_owned(),
         max_sim_time_s: settings.max_sim_time_s,
         timestep_s: settings.timestep_s,
+        stopped_after_tick: None,
     }
 }
 
@@ -265,7 +270,7 @@ pub fn verify_recording(recording: &crate::replay::Recording, file: &str, assets
     let scene = recorded_scene(recording, file, assets_dir)?;
     let strategy = Strategy::ALL.into_iter().find(|s| s.name() == h.strategy).ok_or_else(|| VerifyError::Strategy { file: file.to_owned(), strategy: h.strategy.clone() })?;
     let options = RunOptions { seed: Some(h.seed), strategy: Some(strategy), max_sim_time_s: Some(h.max_sim_time_s) };
-    let rerun = run_episode_with_hand(Arc::new(scene), options, true, &recorded_hand(recording), |_| {}).recording.expect("recorded");
+    let rerun = run_episode_with_hand(Arc::new(scene), options, true, &recorded_hand(recording), h.stopped_after_tick, |_| {}).recording.expect("recorded");
     Ok(crate::replay::first_divergence(&recording.ticks, &rerun.ticks))
 }
 

@@ -178,3 +178,22 @@ fn the_mcap_export_reads_back_in_time_order_with_the_frames_the_arms_sensed() {
     assert!((80..=82).contains(&read["/tf"]), "{read:?}");
     assert!(read["/graph"] >= 1);
 }
+
+#[test]
+fn a_recording_stopped_before_the_end_verifies_to_its_last_tick_and_no_further() {
+    // As a viewer's window closed early writes it: the ticks so far, and the tick it stopped after.
+    let scene = common::scene("scenes/lab.ron");
+    let hand = pomona::app::HandInputs::new();
+    let run = pomona::app::run_episode_with_hand(scene, pomona::sim::RunOptions::default(), true, &hand, Some(500), |_| {});
+    assert_eq!(run.report.outcome, pomona::metrics::Outcome::Stopped);
+    assert_eq!(run.report.ticks, 500);
+    let mut recording = run.recording.unwrap();
+    assert_eq!(recording.ticks.len(), 500);
+    let assets = pomona::scene::default_assets_dir();
+    // Without the mark, the re-run goes on past the recording's end, and that is a difference.
+    assert!(pomona::app::verify_recording(&recording, "early.replay", &assets).unwrap().is_some());
+    recording.header.stopped_after_tick = Some(500);
+    let read = pomona::replay::Recording::decode(&recording.encode(), "early.replay").unwrap();
+    assert_eq!(read.header.stopped_after_tick, Some(500));
+    assert_eq!(pomona::app::verify_recording(&read, "early.replay", &assets).unwrap(), None);
+}

@@ -21,6 +21,8 @@ pub enum Outcome {
     ApplesOutsideC,
     /// The scene's `max_sim_time_s` (or `--max-sim-time`) ran out.
     TimeLimit,
+    /// The viewer's window was closed before the episode ended.
+    Stopped,
 }
 
 impl Outcome {
@@ -29,6 +31,7 @@ impl Outcome {
             Outcome::Harvested => "harvested",
             Outcome::ApplesOutsideC => "apples_outside_c",
             Outcome::TimeLimit => "time_limit",
+            Outcome::Stopped => "stopped",
         }
     }
 }

@@ -37,6 +37,10 @@ pub struct Header {
     pub strategy: String,
     pub max_sim_time_s: f64,
     pub timestep_s: f64,
+    /// The viewer's window was closed after this tick, before the episode ended: the recording
+    /// stops there, and so does `--verify`'s re-run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_after_tick: Option<u64>,
 }
 
 /// One arm after a tick.
@@ -262,6 +266,7 @@ mod tests {
             strategy: "hpirc".into(),
             max_sim_time_s: 10.0,
             timestep_s: 1.0 / 60.0,
+            stopped_after_tick: None,
         };
         let ticks = (1..=ticks)
             .map(|tick| TickRecord {

@@ -201,7 +201,7 @@ mod tests {
     use serde_json::json;
 
     fn recording(n: u64) -> Recording {
-        let header = Header { format: 1, pomona: "test".into(), scene_path: "s".into(), scene_ron: String::new(), seed: 0, strategy: "hpirc".into(), max_sim_time_s: 1.0, timestep_s: 1.0 / 60.0 };
+        let header = Header { format: 1, pomona: "test".into(), scene_path: "s".into(), scene_ron: String::new(), seed: 0, strategy: "hpirc".into(), max_sim_time_s: 1.0, timestep_s: 1.0 / 60.0, stopped_after_tick: None };
         let ticks = (0..n)
             .map(|t| {
                 let mut events = vec![];

@@ -216,7 +216,7 @@ fn panel(
         ui.checkbox(&mut overlays.contacts, "contacts (K)");
         ui.checkbox(&mut overlays.workspace, "G's workspace and H (W)");
         ui.separator();
-        ui.small("Click an apple or a node to inspect it. Ctrl + drag an apple to carry and throw it; Ctrl + right-click knocks it off.");
+        ui.small("Click an apple or a node to inspect it. Ctrl + drag an apple to carry and throw it; Ctrl + right-click knocks it off. Ctrl + drag a branch to push it aside.");
         if let Some(message) = &hand.message {
             ui.colored_label(egui::Color32::from_rgb(255, 140, 60), message);
         }

@@ -84,7 +84,7 @@ impl Plugin for ViewerPlugin {
         app.add_plugins((hud::plugin, feeds::plugin, graph::plugin, controls::plugin(self.options.from_s, self.options.overlays.clone()), overlays::plugin))
             .add_plugins((sandbox::plugin, inspect::plugin));
         if let Some(json) = self.options.report_at_end {
-            app.insert_resource(ReportAtEnd { json, record: self.options.record.clone(), started: std::time::Instant::now() }).add_systems(Last, report_at_end);
+            app.insert_resource(ReportAtEnd { json, record: self.options.record.clone(), started: std::time::Instant::now(), done: false }).add_systems(Last, report_at_end.after(bevy::window::ExitSystems));
         }
     }
 }
@@ -94,19 +94,33 @@ struct ReportAtEnd {
     json: bool,
     record: Option<PathBuf>,
     started: std::time::Instant,
+    done: bool,
 }
 
-/// Prints the episode's report once it ends, and closes the window.
+/// Prints the episode's report once it ends, and closes the window; or, if the window is closed
+/// first, writes the recording of the ticks so far (a recording verifies however far it goes) and
+/// reports the episode as far as it went.
 fn report_at_end(world: &mut World) {
-    if world.resource::<crate::sim::EpisodeStatus>().outcome.is_none() {
+    let ended = world.resource::<crate::sim::EpisodeStatus>().outcome.is_some();
+    let closing = !world.resource::<Messages<AppExit>>().is_empty();
+    if world.resource::<ReportAtEnd>().done || !(ended || closing) {
         return;
+    }
+    world.resource_mut::<ReportAtEnd>().done = true;
+    if !ended {
+        eprintln!("the window was closed before the episode ended: reporting it as far as it went");
+        let tick = world.resource::<crate::sim::SimClock>().tick;
+        world.resource_mut::<crate::sim::EpisodeStatus>().finish(crate::metrics::Outcome::Stopped, tick);
     }
     let (json, record, elapsed) = {
         let settings = world.resource::<ReportAtEnd>();
         (settings.json, settings.record.clone(), settings.started.elapsed().as_secs_f64())
     };
     if let (Some(path), Some(recorder)) = (record, world.get_resource::<crate::replay::record::Recorder>()) {
-        let recording = recorder.recording();
+        let mut recording = recorder.recording();
+        if !ended {
+            recording.header.stopped_after_tick = recording.ticks.last().map(|t| t.tick);
+        }
         match std::fs::write(&path, recording.encode()) {
             Ok(()) => eprintln!("recorded {} ticks in {}", recording.ticks.len(), path.display()),
             Err(e) => eprintln!("error: {}: cannot write the recording: {e}", path.display()),
@@ -118,7 +132,9 @@ fn report_at_end(world: &mut World) {
     } else {
         println!("{report}");
     }
-    world.write_message(AppExit::Success);
+    if ended {
+        world.write_message(AppExit::Success);
+    }
 }
 
 /// Opens the viewer and runs until the window closes (or the screenshot is saved).

@@ -141,13 +141,18 @@ fn use_hand(world: &mut World) {
     }
 }
 
-/// The nearest branch the ray meets, where it is now, with the distance along the ray.
+/// A branch is grabbed within this much of its surface, metres: twigs are a few pixels wide.
+const GRAB_MARGIN_M: f64 = 0.015;
+
+/// The nearest branch the ray meets (within [`GRAB_MARGIN_M`]), where it is now, with the
+/// distance along the ray.
 fn branch_under(world: &mut World, ray: Ray3d) -> Option<(usize, f32)> {
     let mut q = world.query::<(&WorldPart, &Transform)>();
     q.iter(world)
-        .filter_map(|(part, t)| match part.kind {
-            PartKind::Branch(i) => {
-                let shape = primitive_shape(part.primitive, &Pose { translation: t.translation.as_dvec3(), rotation: t.rotation.as_dquat() });
+        .filter_map(|(part, t)| match (part.kind, part.primitive) {
+            (PartKind::Branch(i), Primitive::Capsule { half_length, radius }) => {
+                let grab = Primitive::Capsule { half_length, radius: radius + GRAB_MARGIN_M };
+                let shape = primitive_shape(grab, &Pose { translation: t.translation.as_dvec3(), rotation: t.rotation.as_dquat() });
                 shape.intersect(ray.origin, *ray.direction, 0.0, 100.0).map(|(along, _)| (i, along))
             }
             _ => None,
