@@ -138,12 +138,16 @@ pub fn headless_app(scene: Arc<LoadedScene>, options: RunOptions) -> App {
         .add_plugins(SimPlugin { scene, options });
     // One small simulation gains nothing from spreading its systems over threads: on a 2-core
     // machine the lab episode runs 1.45x faster with every schedule single-threaded (physics
-    // alone 5x), with the same ticks (the shipped recordings verify either way). Ray casting
-    // keeps its own parallelism.
-    macro_rules! single_threaded {
-        ($($label:expr),*) => { $( app.edit_schedule($label, |s| { s.set_executor(bevy::ecs::schedule::SingleThreadedExecutor::new()); }); )* };
+    // alone 5x), with the same ticks (the shipped recordings verify either way). Every schedule:
+    // the state machines' transitions and their entry and exit schedules run in every tick too,
+    // and a multi-threaded executor wakes and parks the task pool's threads each time. Ray
+    // casting keeps its own parallelism.
+    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
+    for label in labels {
+        app.edit_schedule(label, |s| {
+            s.set_executor(bevy::ecs::schedule::SingleThreadedExecutor::new());
+        });
     }
-    single_threaded!(First, PreUpdate, Update, PostUpdate, Last, FixedFirst, FixedPreUpdate, FixedUpdate, FixedPostUpdate, FixedLast);
     app.finish();
     app.cleanup();
     app
