@@ -142,8 +142,7 @@ pub fn headless_app(scene: Arc<LoadedScene>, options: RunOptions) -> App {
     // the state machines' transitions and their entry and exit schedules run in every tick too,
     // and a multi-threaded executor wakes and parks the task pool's threads each time. Ray
     // casting keeps its own parallelism.
-    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
-    for label in labels {
+    for label in schedule_labels(app.world()) {
         app.edit_schedule(label, |s| {
             s.set_executor(bevy::ecs::schedule::SingleThreadedExecutor::new());
         });
@@ -151,6 +150,11 @@ pub fn headless_app(scene: Arc<LoadedScene>, options: RunOptions) -> App {
     app.finish();
     app.cleanup();
     app
+}
+
+/// Every schedule of `world`'s app.
+pub fn schedule_labels(world: &World) -> Vec<bevy::ecs::schedule::InternedScheduleLabel> {
+    world.resource::<Schedules>().iter().map(|(_, s)| s.label()).collect()
 }
 
 /// Steps a headless App until `ticks` more fixed ticks have run.
@@ -196,13 +200,13 @@ pub fn recorded_hand(recording: &crate::replay::Recording) -> HandInputs {
     let mut inputs = HandInputs::new();
     for t in &recording.ticks {
         for e in &t.events {
-            let on_apple = (e.get("event").and_then(|v| v.as_str()) == Some("hand")).then(|| serde_json::from_value::<OnApple>(e.clone()).ok()).flatten();
-            let what = match (on_apple, crate::replay::branch_turn(e)) {
-                (Some(h), _) => HandMove::Apple(h.apple, h.action),
-                (None, Some((branch, turn))) => HandMove::Branch(branch, turn),
-                (None, None) => continue,
+            let what = match e.get("event").and_then(|v| v.as_str()) {
+                Some("hand") => serde_json::from_value::<OnApple>(e.clone()).ok().map(|h| HandMove::Apple(h.apple, h.action)),
+                _ => crate::replay::branch_turn(e).map(|(branch, turn)| HandMove::Branch(branch, turn)),
             };
-            inputs.entry(t.tick).or_default().push(what);
+            if let Some(what) = what {
+                inputs.entry(t.tick).or_default().push(what);
+            }
         }
     }
     inputs

@@ -5,7 +5,7 @@ mod common;
 
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::{ImpulseJoint, Velocity};
-use pomona::app::{headless_app, step_ticks};
+use pomona::app::{headless_app, schedule_labels, step_ticks};
 use pomona::sim::{RunOptions, SimClock};
 use pomona::scene::layout::PartKind;
 use pomona::world::{Apple, part_poses};
@@ -75,9 +75,8 @@ fn no_two_of_our_systems_run_in_an_order_left_to_chance_in_any_schedule() {
     // bevy_state's own entity-scoping systems (which we do not use) are left out.
     use bevy::ecs::schedule::{LogLevel, ScheduleBuildSettings};
     let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
-    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
     let mut found = Vec::new();
-    for label in labels {
+    for label in schedule_labels(app.world()) {
         app.edit_schedule(label, |s| {
             s.set_build_settings(ScheduleBuildSettings { ambiguity_detection: LogLevel::Error, ..Default::default() });
         });
@@ -159,9 +158,8 @@ impl bevy::ecs::schedule::ScheduleBuildPass for UnorderedCommands {
 #[test]
 fn no_two_systems_that_defer_commands_run_in_an_order_left_to_chance() {
     let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions::default());
-    let labels: Vec<_> = app.world().resource::<Schedules>().iter().map(|(_, s)| s.label()).collect();
     let mut found = Vec::new();
-    for label in labels {
+    for label in schedule_labels(app.world()) {
         let pairs = UnorderedCommands::default();
         let seen = pairs.0.clone();
         app.edit_schedule(label, |s| {

@@ -178,9 +178,8 @@ fn log(world: &mut World, event: Event) {
     world.resource_mut::<EventLog>().push(now, event);
 }
 
-/// Registers the entry record of a state.
-/// Entering a state is recorded first, before the state's own entry systems
-/// ([`EntryRecorded`]).
+/// Registers the entry record of a state: entering a state is recorded first, before the state's
+/// own entry systems ([`EntryRecorded`]).
 fn on_enter_record(app: &mut App, state: HarvestState) {
     app.add_systems(OnEnter(state), record_entry(state).in_set(EntryRecorded));
 }

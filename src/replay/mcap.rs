@@ -70,7 +70,7 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
     for (k, tick) in recording.ticks.iter().enumerate() {
         // A hand's push of a branch acts first thing in its tick, before the cameras.
         if playback.take_turns(tick) {
-            let bent: Vec<Part> = parts.iter().map(|p| Part { pose: playback.bends.pose(p.kind, p.pose), ..p.clone() }).collect();
+            let bent: Vec<Part> = parts.iter().map(|p| playback.bends.bent(p)).collect();
             send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, tick.tick, &scene_update(tick.tick, dt, &bent, &playback.arms))?;
         }
         let mut changed = false;

@@ -87,7 +87,10 @@ pub fn branch_turn(event: &serde_json::Value) -> Option<(usize, [f32; 4])> {
         branch: usize,
         turn: [f32; 4],
     }
-    (event.get("event").and_then(|v| v.as_str()) == Some("hand_branch")).then(|| serde_json::from_value::<Turn>(event.clone()).ok().map(|t| (t.branch, t.turn))).flatten()
+    if event.get("event").and_then(|v| v.as_str()) != Some("hand_branch") {
+        return None;
+    }
+    serde_json::from_value::<Turn>(event.clone()).ok().map(|t| (t.branch, t.turn))
 }
 
 /// A recording in memory.

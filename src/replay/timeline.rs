@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use serde_json::Value;
 
-use super::{ArmRecord, Recording, TickRecord};
+use super::{ArmRecord, Recording};
 use crate::planning::hpirc::{LatestTrees, TreeGrowth};
 
 /// Ticks between keyframes: two simulated seconds.
@@ -104,6 +104,8 @@ pub struct Timeline {
     keyframes: Vec<Keyframe>,
     states: Vec<(u16, u16, u16)>,
     state_names: Vec<String>,
+    /// Every push of a branch, in order: (tick index, (branch, turn)).
+    turns: Vec<(usize, (usize, [f32; 4]))>,
 }
 
 impl Timeline {
@@ -118,7 +120,9 @@ impl Timeline {
         }) as u16;
         let (mut g, mut s, mut picked) = (0u16, 0u16, 0u16);
         let mut states = Vec::with_capacity(recording.ticks.len());
+        let mut turns = Vec::new();
         for (k, tick) in recording.ticks.iter().enumerate() {
+            turns.extend(tick.branch_turns().into_iter().map(|t| (k, t)));
             if k % KEYFRAME_TICKS == 0 {
                 keyframes.push(Keyframe { apples: apples.clone(), graph: graph.clone() });
             }
@@ -133,7 +137,7 @@ impl Timeline {
             }
             states.push((g, s, picked));
         }
-        Self { recording, keyframes, states, state_names: names }
+        Self { recording, keyframes, states, state_names: names, turns }
     }
 
     /// Ticks recorded.
@@ -145,14 +149,14 @@ impl Timeline {
         self.recording.ticks.is_empty()
     }
 
-    /// The state after tick index `k` (clamped to the last): its keyframe, then at most
-    /// [`KEYFRAME_TICKS`] records.
     /// The branches a hand pushed, up to and with tick index `k`, in order: (branch, turn), as
     /// `world::hand` made them (see `scene::bend`).
-    pub fn branch_turns(&self, k: usize) -> Vec<(usize, [f32; 4])> {
-        self.recording.ticks.iter().take(k.saturating_add(1)).flat_map(TickRecord::branch_turns).collect()
+    pub fn branch_turns(&self, k: usize) -> &[(usize, (usize, [f32; 4]))] {
+        &self.turns[..self.turns.partition_point(|(i, _)| *i <= k)]
     }
 
+    /// The state after tick index `k` (clamped to the last): its keyframe, then at most
+    /// [`KEYFRAME_TICKS`] records.
     pub fn moment(&self, k: usize) -> Option<Moment> {
         let k = k.min(self.len().checked_sub(1)?);
         let key = &self.keyframes[k / KEYFRAME_TICKS];

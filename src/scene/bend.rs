@@ -11,7 +11,7 @@
 
 use glam::{DQuat, DVec3};
 
-use super::layout::{PartKind, Pose, capsule_between};
+use super::layout::{Part, PartKind, Pose, capsule_between};
 use super::tree::{distance_to_segment, stem_top};
 use super::SceneGeometry;
 
@@ -162,6 +162,19 @@ impl Bends {
         }
     }
 
+    /// `part` (as `layout::world_parts` gives it, where it grew) where it is now.
+    pub fn bent(&self, part: &Part) -> Part {
+        Part { pose: self.pose(part.kind, part.pose), ..part.clone() }
+    }
+
+    /// The tree as it grew again, its topology kept: no turn made.
+    pub fn straighten(&mut self) {
+        for m in self.branches.iter_mut().chain(&mut self.leaves).chain(&mut self.apples) {
+            *m = Motion::NONE;
+        }
+        self.turns = 0;
+    }
+
     /// A point carried with apple `apple`'s stem: its stem's top, or the apple's centre while it
     /// hangs from it.
     pub fn with_stem(&self, apple: usize, grown: DVec3) -> DVec3 {
@@ -265,6 +278,10 @@ mod tests {
         assert!(bends.base(&geometry, 2).unwrap().distance(tip) < 1e-12);
         bends.turn(&geometry, 1, b.inverse()).unwrap();
         bends.turn(&geometry, 2, a.inverse()).unwrap();
+        let mut straightened = bends.clone();
+        straightened.turn(&geometry, 0, a).unwrap();
+        straightened.straighten();
+        assert_eq!((straightened.turns, straightened.axis(&geometry, 3)), (0, Some((geometry.branches[3].a, geometry.branches[3].b))));
         for i in 0..4 {
             let (p, q) = bends.axis(&geometry, i).unwrap();
             assert!(p.distance(geometry.branches[i].a) < 1e-12 && q.distance(geometry.branches[i].b) < 1e-12, "branch {i}");

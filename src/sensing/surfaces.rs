@@ -111,7 +111,7 @@ pub fn static_layer(spec: &SceneSpec, geometry: &SceneGeometry) -> Arc<SurfaceLa
 
 /// The static layer with the tree as hands have bent it.
 pub fn bent_static_layer(spec: &SceneSpec, geometry: &SceneGeometry, bends: &crate::scene::bend::Bends) -> Arc<SurfaceLayer> {
-    static_layer_of(world_parts(spec, geometry).into_iter().map(|p| crate::scene::layout::Part { pose: bends.pose(p.kind, p.pose), ..p }).collect())
+    static_layer_of(world_parts(spec, geometry).iter().map(|p| bends.bent(p)).collect())
 }
 
 fn static_layer_of(parts: Vec<crate::scene::layout::Part>) -> Arc<SurfaceLayer> {

@@ -138,6 +138,7 @@ fn show(
     mut arms: Query<&mut Arm>,
     mut parts: Query<(&WorldPart, &mut Transform)>,
     scene: Res<crate::sim::CurrentScene>,
+    mut tree: ResMut<crate::world::hand::TreeBends>,
     mut turns_shown: Local<usize>,
 ) {
     if player.shown == Some(player.at) {
@@ -147,17 +148,13 @@ fn show(
     // Branches a hand pushed aside, as they were at this moment.
     let turns = player.timeline.branch_turns(player.at);
     if turns.len() != *turns_shown {
-        let geometry = &scene.0.geometry;
-        let mut bends = crate::scene::bend::Bends::new(geometry);
-        for (branch, turn) in &turns {
-            bends.turn(geometry, *branch, glam::DQuat::from_array(turn.map(f64::from)));
+        tree.bends.straighten();
+        for (_, (branch, turn)) in turns {
+            tree.bends.turn(&scene.0.geometry, *branch, glam::DQuat::from_array(turn.map(f64::from)));
         }
-        let grown: std::collections::BTreeMap<_, _> = crate::scene::layout::world_parts(&scene.0.spec, geometry).into_iter().map(|p| (p.kind, p.pose)).collect();
         for (part, mut transform) in &mut parts {
-            if matches!(part.kind, PartKind::Branch(_) | PartKind::Leaf(_))
-                && let Some(pose) = grown.get(&part.kind)
-            {
-                *transform = crate::world::pose_to_transform(bends.pose(part.kind, *pose));
+            if let Some(pose) = tree.pose_now(part.kind) {
+                *transform = crate::world::pose_to_transform(pose);
             }
         }
         *turns_shown = turns.len();

@@ -59,6 +59,11 @@ impl TreeBends {
         let grown = world_parts(&scene.spec, &scene.geometry).into_iter().filter(|p| matches!(p.kind, PartKind::Branch(_) | PartKind::Leaf(_))).map(|p| (p.kind, p.pose)).collect();
         TreeBends { bends: Bends::new(&scene.geometry), grown }
     }
+
+    /// Where branch or leaf `kind` is now; `None` for any other part.
+    pub fn pose_now(&self, kind: PartKind) -> Option<Pose> {
+        self.grown.get(&kind).map(|grown| self.bends.pose(kind, *grown))
+    }
 }
 
 /// Asks for `action` on the apple of scene index `apple`, at the next tick.
@@ -261,7 +266,7 @@ fn push(world: &mut World, branch: usize, turn: [f32; 4]) -> Result<(), HandRefu
     };
     let poses: Vec<(PartKind, Pose)> = {
         let tree = world.resource::<TreeBends>();
-        tree.grown.iter().filter(|(k, _)| moved(**k)).map(|(k, grown)| (*k, tree.bends.pose(*k, *grown))).collect()
+        tree.grown.keys().copied().filter(|k| moved(*k)).filter_map(|k| tree.pose_now(k).map(|pose| (k, pose))).collect()
     };
     let mut parts = world.query::<(&WorldPart, &mut Transform, &mut GlobalTransform)>();
     for (part, mut transform, mut global) in parts.iter_mut(world) {
