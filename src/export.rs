@@ -167,7 +167,7 @@ pub fn replan(dir: &Path, view: usize, seeds: std::ops::Range<u64>) -> Result<Re
         return Err(file_error(&dir.join(name).join("camera.json"), "world_from_camera is not a rigid 4 × 4 transform"));
     }
     let intrinsics = Intrinsics { width: camera.width, height: camera.height, fx: camera.fx, fy: camera.fy, cx: camera.cx, cy: camera.cy };
-    let view_data = DepthView { depth: &depth, intrinsics, camera_from_world: world_from_camera.inverse(), min_range: problem.min_range_m, max_range: problem.max_range_m, ignore: None };
+    let view_data = DepthView { depth: &depth, intrinsics, camera_from_world: world_from_camera.inverse(), min_range: problem.min_range_m, max_range: problem.max_range_m, ignore: None, nearest: None };
     let hand = HandBalls { balls: problem.hand_balls.iter().map(|(c, r)| (DVec3::from_array(*c), *r)).collect() };
     let rotation = DMat3::from_cols_array_2d(&problem.hand_rotation).transpose();
     let space = InImage { view: view_data, shell: problem.grasp_shell, volume, hand: &hand, rotation, step: problem.check_step_m };

@@ -4,7 +4,9 @@
 //! S adds blue apples. Only apples in G's configuration space count.
 
 use bevy::prelude::*;
-use glam::{DQuat, DVec3};
+use std::sync::Arc;
+
+use glam::{DAffine3, DQuat, DVec3};
 use petgraph::graph::NodeIndex;
 
 use super::{Harvester, arm, log, tick};
@@ -15,7 +17,9 @@ use crate::planning::free_space::{DepthView, pixels_within};
 use crate::robot::{Arm, GRASP_TOLERANCE_M};
 use crate::robot::kinematics::hand_extent;
 use crate::scene::{ArmRole, BinSpec};
+use crate::sensing::camera::{Intrinsics, coverage};
 use crate::sensing::detect::Detection;
+use crate::sensing::link_shape;
 use crate::sensing::{Capture, capture};
 use crate::sim::{CurrentScene, Event, Graph};
 
@@ -91,17 +95,18 @@ pub(super) fn depth_view(shot: &Capture) -> DepthView<'_> {
         min_range: shot.range.min as f64,
         max_range: shot.range.max as f64,
         ignore: None,
+        nearest: Some(&shot.nearest),
     }
 }
 
 /// Runs `f` with `role`'s hand, the arm itself, and `shot` (that arm's own frame) as a depth
 /// view in which the arm's own hand and the pixels `also_ignore` do not block.
 pub(super) fn with_arm_view<R>(world: &mut World, role: ArmRole, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
+    let mut ignore = own_hand_pixels(world, role, shot).as_ref().clone();
+    for &i in also_ignore {
+        ignore[i as usize] = true;
+    }
     with_hand(world, role, |hand, a| {
-        let mut ignore = own_hand_pixels(hand, &a.q, shot);
-        for &i in also_ignore {
-            ignore[i as usize] = true;
-        }
         let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
         f(&view, hand, a)
     })
@@ -118,26 +123,52 @@ pub(super) fn with_hand<R>(world: &mut World, role: ArmRole, f: impl FnOnce(&Han
     f(&hand, &a)
 }
 
-/// The pixels of G's own frame that show G's own hand (its fingers reach into the view): the
-/// robot's known geometry, drawn from its kinematics, not read from the simulator. The hand moves
-/// with the camera, so it never blocks a corridor.
-fn own_hand_pixels(hand: &Hand, q: &[f64], shot: &Capture) -> Vec<bool> {
-    use crate::sensing::camera::{Layer, NO_HIT, render};
-    use crate::sensing::link_shape;
+/// Each arm's own-hand mask, for arms whose camera is fixed to the hand: its hand then shows in
+/// the same pixels of every frame, so it is drawn once.
+#[derive(Resource, Debug, Default)]
+pub(super) struct OwnHandMasks(Vec<(ArmRole, Intrinsics, Arc<Vec<bool>>)>);
+
+/// The pixels of `role`'s own frame `shot` that show its own hand (G's fingers reach into the
+/// view): the robot's known geometry, drawn from its kinematics, not read from the simulator.
+/// The hand moves with the camera, so it never blocks a corridor. Where the camera is fixed to the
+/// hand (no moving joint between them) the mask is drawn once, at the arm's zero joint state, and
+/// kept; otherwise it is drawn for the arm's joints now.
+fn own_hand_pixels(world: &mut World, role: ArmRole, shot: &Capture) -> Arc<Vec<bool>> {
+    let intrinsics = shot.frame.intrinsics;
+    if let Some((_, _, mask)) = world.resource::<OwnHandMasks>().0.iter().find(|(r, k, _)| *r == role && *k == intrinsics) {
+        return mask.clone();
+    }
+    let (mask, rigid) = with_hand(world, role, |hand, a| {
+        let camera_link = a.model.link(&a.camera.chain.tip).expect("the camera link exists");
+        if hand.hand_links.contains(&camera_link) {
+            let zero = vec![0.0; a.q.len()];
+            (hand_mask(hand, &zero, &DAffine3::IDENTITY, &a.base_from_camera(&zero), &intrinsics), true)
+        } else {
+            (hand_mask(hand, &a.q, &hand.world_from_base, &shot.world_from_camera, &intrinsics), false)
+        }
+    });
+    let mask = Arc::new(mask);
+    if rigid {
+        world.resource_mut::<OwnHandMasks>().0.push((role, intrinsics, mask.clone()));
+    }
+    mask
+}
+
+/// The pixels in which a camera at `frame_from_camera` sees `hand` at joints `q`, its base at
+/// `frame_from_base`.
+fn hand_mask(hand: &Hand, q: &[f64], frame_from_base: &DAffine3, frame_from_camera: &DAffine3, intrinsics: &Intrinsics) -> Vec<bool> {
     let poses = crate::robot::kinematics::link_poses(hand.model, q);
     let shapes: Vec<_> = hand
         .hand_links
         .iter()
         .flat_map(|&l| {
-            let world_from_link = hand.world_from_base * poses[l];
-            hand.model.links[l].collisions.iter().filter_map(move |c| link_shape(c, &world_from_link))
+            let frame_from_link = *frame_from_base * poses[l];
+            hand.model.links[l].collisions.iter().filter_map(move |c| link_shape(c, &frame_from_link))
         })
         .collect();
     let scene = crate::sensing::raycast::RayScene::new(&shapes);
-    let colors = vec![[0.0; 3]; shapes.len()];
-    let pose = glam::Affine3A::from_mat3_translation(shot.world_from_camera.matrix3.as_mat3(), shot.world_from_camera.translation.as_vec3());
-    let own = render(&[Layer { scene: &scene, colors: &colors }], &pose, &shot.frame.intrinsics, shot.range);
-    own.hit.iter().map(|&h| h != NO_HIT).collect()
+    let pose = glam::Affine3A::from_mat3_translation(frame_from_camera.matrix3.as_mat3(), frame_from_camera.translation.as_vec3());
+    coverage(&scene, &pose, intrinsics)
 }
 
 /// Whether G can reach a pre-grasp pose in front of an apple and the grasp there at all: its

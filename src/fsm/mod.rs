@@ -60,6 +60,7 @@ pub fn plugin(app: &mut App) {
         .init_resource::<Harvester>()
         .init_resource::<moves::GraspMoves>()
         .init_resource::<look::KeptFrames>()
+        .init_resource::<look::OwnHandMasks>()
         .add_plugins((
             initialize::plugin,
             simple_scan::plugin,

@@ -6,6 +6,7 @@
 use glam::{DAffine3, DVec3};
 
 use crate::sensing::camera::Intrinsics;
+use crate::sensing::nearest::NearestDepth;
 
 /// A depth image with what is needed to test points against it.
 #[derive(Clone, Copy, Debug)]
@@ -19,6 +20,9 @@ pub struct DepthView<'a> {
     pub max_range: f64,
     /// Pixels that do not block (the target apple's own blob), same layout as `depth`.
     pub ignore: Option<&'a [bool]>,
+    /// `depth`'s block minima, if at hand (with `max_range` for no return): a window whose bound
+    /// clears the point passes without reading its pixels. The answer is the same without.
+    pub nearest: Option<&'a NearestDepth>,
 }
 
 /// How far a check must keep from what the image shows, and how densely it samples segments.
@@ -61,6 +65,13 @@ pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), B
         return Err(Blocked::OutsideImage);
     }
     let needed = p.z + clearance;
+    // Ignored pixels only read deeper than their depth, so the bound holds with them too.
+    if let Some(nearest) = view.nearest
+        && nearest.no_return as f64 == view.max_range
+        && nearest.lower_bound((u0 as usize, v0 as usize), (u1 as usize, v1 as usize)).is_some_and(|least| least as f64 >= needed)
+    {
+        return Ok(());
+    }
     let width = k.width as usize;
     for row in v0 as usize..=v1 as usize {
         for col in u0 as usize..=u1 as usize {
@@ -138,7 +149,7 @@ mod tests {
 
     /// A view from the world origin looking along +Z (camera frame = world frame).
     fn view(depth: &[f32]) -> DepthView<'_> {
-        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None }
+        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None, nearest: None }
     }
 
     fn wall(z: f32) -> Vec<f32> {

@@ -560,7 +560,7 @@ mod tests {
 
     /// A camera at the origin looking along +Z (world = optical frame).
     fn view(depth: &[f32]) -> DepthView<'_> {
-        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None }
+        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None, nearest: None }
     }
 
     fn hand() -> HandBalls {

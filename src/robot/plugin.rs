@@ -227,7 +227,12 @@ impl Arm {
     /// Recomputes the TCP and camera world poses from `q`.
     fn update_poses(&mut self) {
         self.world_from_tcp = self.world_from_base * self.tcp.chain.forward(&self.q);
-        self.world_from_camera = self.world_from_base * self.camera.chain.forward(&self.q) * self.camera_mount;
+        self.world_from_camera = self.world_from_base * self.base_from_camera(&self.q);
+    }
+
+    /// The camera's optical frame in the base frame at joints `q`.
+    pub fn base_from_camera(&self, q: &[f64]) -> DAffine3 {
+        self.camera.chain.forward(q) * self.camera_mount
     }
 
     /// Starts a joint-space move.

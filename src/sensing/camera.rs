@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::raycast::RayScene;
+use super::raycast::{Candidate, Frustum, RayScene};
 use crate::scene::CameraSpec;
 
 /// Pinhole intrinsics in the OpenCV convention: pixel (u, v) (integer coordinates at pixel
@@ -108,26 +108,100 @@ pub struct DepthRange {
     pub max: f32,
 }
 
-fn to_srgb(linear: f32) -> u8 {
+/// Linear light (clamped to 0–1) to an 8-bit sRGB value, by the formula.
+fn to_srgb_by_formula(linear: f32) -> u8 {
     let c = linear.clamp(0.0, 1.0);
     let s = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
     (s * 255.0 + 0.5) as u8
 }
 
-/// Renders the view from `world_from_camera` (optical frame) with one ray per pixel, rows in
-/// parallel. Exact and noise-free; [`apply_noise`] adds the sensor's noise.
+/// [`to_srgb_by_formula`] without a `powf` per call (it runs three times a pixel): the value is
+/// how many of the 255 points at which the formula steps up lie at or below `linear`, counted
+/// from a table of the counts at 4,096 even points. The same answer for every `f32` (a test
+/// checks all of 0–1).
+fn to_srgb(linear: f32) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    if c.is_nan() {
+        return 0;
+    }
+    let table = SRGB_TABLE.get_or_init(SrgbTable::new);
+    let mut k = table.counts[(c * SRGB_BUCKETS as f32) as usize] as usize;
+    while k < 255 && table.steps[k] <= c {
+        k += 1;
+    }
+    while k > 0 && table.steps[k - 1] > c {
+        k -= 1;
+    }
+    k as u8
+}
+
+const SRGB_BUCKETS: usize = 4096;
+
+/// Where the 8-bit sRGB value steps up, and the value at each of [`SRGB_BUCKETS`] even points.
+struct SrgbTable {
+    steps: [f32; 255],
+    counts: [u8; SRGB_BUCKETS + 1],
+}
+
+impl SrgbTable {
+    fn new() -> Self {
+        let steps = srgb_steps();
+        let counts = std::array::from_fn(|b| steps.partition_point(|&step| step <= b as f32 / SRGB_BUCKETS as f32) as u8);
+        Self { steps, counts }
+    }
+}
+
+static SRGB_TABLE: std::sync::OnceLock<SrgbTable> = std::sync::OnceLock::new();
+
+/// For each value k in 1..=255, the least `f32` the formula turns into k or more (it never
+/// steps down: the test over every `f32` would see it).
+fn srgb_steps() -> [f32; 255] {
+    std::array::from_fn(|i| {
+        let k = i as u8 + 1;
+        let (mut lo, mut hi) = (0.0f32.to_bits(), 1.0f32.to_bits());
+        // The formula gives k or more at `hi` and less at `lo`: halve the bits between them.
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if to_srgb_by_formula(f32::from_bits(mid)) >= k { hi = mid } else { lo = mid }
+        }
+        f32::from_bits(hi)
+    })
+}
+
+/// Renders the view from `world_from_camera` (optical frame) with one ray per pixel, bands of
+/// rows in parallel. Exact and noise-free; [`apply_noise`] adds the sensor's noise. The image is
+/// cut into tiles of [`TILE`] × [`TILE`] pixels; each layer's BVH is walked once per tile for the
+/// primitives the tile's pyramid of rays may meet, and each ray then tries only those.
 pub fn render(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
-    render_with(layers, world_from_camera, intrinsics, range, RayScene::cast)
+    render_with(layers, world_from_camera, intrinsics, range, Casting::Tiles)
+}
+
+/// [`render`] walking the BVH for every ray, without tiles: the same frame, the slower way (for
+/// the benchmark, which measures what tiles gain).
+pub fn render_ray_by_ray(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
+    render_with(layers, world_from_camera, intrinsics, range, Casting::RayByRay)
 }
 
 /// [`render`] testing every primitive for every ray, without the BVH: the reference it must match.
 pub fn render_reference(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
-    render_with(layers, world_from_camera, intrinsics, range, RayScene::cast_brute_force)
+    render_with(layers, world_from_camera, intrinsics, range, Casting::EveryPrimitive)
 }
 
-type CastFn = fn(&RayScene, Vec3, Vec3, f32, f32) -> Option<super::raycast::Hit>;
+/// How [`render_with`] finds each ray's hit.
+#[derive(Clone, Copy, PartialEq)]
+enum Casting {
+    /// Among the primitives gathered for the ray's tile.
+    Tiles,
+    /// Walking the BVH.
+    RayByRay,
+    /// Against every primitive.
+    EveryPrimitive,
+}
 
-fn render_with(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intrinsics, range: DepthRange, cast: CastFn) -> Frame {
+/// The side of the square tiles [`render`] gathers primitives for, pixels.
+const TILE: usize = 16;
+
+fn render_with(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intrinsics, range: DepthRange, casting: Casting) -> Frame {
     let (w, h) = (intrinsics.width as usize, intrinsics.height as usize);
     let mut depth = vec![0.0f32; w * h];
     let mut color = vec![SKY; w * h];
@@ -136,38 +210,144 @@ fn render_with(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intr
     let origin: Vec3 = world_from_camera.translation.into();
     let rotation = world_from_camera.matrix3;
     let light = LIGHT.normalize();
+    let band = TILE * w;
     depth
-        .par_chunks_mut(w)
-        .zip(color.par_chunks_mut(w))
-        .zip(hit.par_chunks_mut(w))
-        .zip(incidence.par_chunks_mut(w))
+        .par_chunks_mut(band)
+        .zip(color.par_chunks_mut(band))
+        .zip(hit.par_chunks_mut(band))
+        .zip(incidence.par_chunks_mut(band))
         .enumerate()
-        .for_each(|(v, (((depth_row, color_row), hit_row), incidence_row))| {
-            for u in 0..w {
-                let ray_cam = intrinsics.ray(u as f64, v as f64);
-                let inv_len = ray_cam.length_recip();
-                let dir = Vec3::from(rotation * glam::Vec3A::from(ray_cam * inv_len));
-                let mut best: Option<(f32, u32, Vec3, [f32; 3])> = None;
-                for (layer_index, layer) in layers.iter().enumerate() {
-                    let t_max = best.map_or(f32::INFINITY, |b| b.0);
-                    if let Some(found) = cast(layer.scene, origin, dir, 1e-4, t_max) {
-                        best = Some((found.t, ((layer_index as u32) << 24) | found.id, found.normal, layer.colors[found.id as usize]));
+        .for_each(|(b, (((depth_band, color_band), hit_band), incidence_band))| {
+            let v0 = b * TILE;
+            let rows = depth_band.len() / w;
+            let mut candidates: Vec<Vec<Candidate>> = vec![Vec::new(); layers.len()];
+            for u0 in (0..w).step_by(TILE) {
+                let columns = TILE.min(w - u0);
+                if casting == Casting::Tiles {
+                    let frustum = tile_frustum(intrinsics, world_from_camera, (u0, v0), (u0 + columns, v0 + rows));
+                    for (layer, found) in layers.iter().zip(&mut candidates) {
+                        layer.scene.gather(&frustum, f32::INFINITY, found);
                     }
                 }
-                if let Some((t, id, normal, base)) = best {
-                    let n = if normal.dot(dir) > 0.0 { -normal } else { normal };
-                    let shade = 0.35 + 0.65 * n.dot(light).max(0.0);
-                    color_row[u] = base.map(|c| to_srgb(c * shade));
-                    hit_row[u] = id;
-                    incidence_row[u] = n.dot(dir).abs();
-                    let z = t * inv_len;
-                    if z >= range.min && z <= range.max {
-                        depth_row[u] = z;
+                for dv in 0..rows {
+                    for u in u0..u0 + columns {
+                        let (dir, inv_len) = pixel_ray(intrinsics, &rotation, u, v0 + dv);
+                        let mut best: Option<(f32, u32, Vec3, [f32; 3])> = None;
+                        for (layer_index, (layer, found)) in layers.iter().zip(&candidates).enumerate() {
+                            let t_max = best.map_or(f32::INFINITY, |b| b.0);
+                            let cast = match casting {
+                                Casting::Tiles => layer.scene.cast_among(found, origin, dir, RAY_START_M, t_max),
+                                Casting::RayByRay => layer.scene.cast(origin, dir, RAY_START_M, t_max),
+                                Casting::EveryPrimitive => layer.scene.cast_brute_force(origin, dir, RAY_START_M, t_max),
+                            };
+                            if let Some(found) = cast {
+                                best = Some((found.t, ((layer_index as u32) << 24) | found.id, found.normal, layer.colors[found.id as usize]));
+                            }
+                        }
+                        let i = dv * w + u;
+                        if let Some((t, id, normal, base)) = best {
+                            let n = if normal.dot(dir) > 0.0 { -normal } else { normal };
+                            let shade = 0.35 + 0.65 * n.dot(light).max(0.0);
+                            color_band[i] = base.map(|c| to_srgb(c * shade));
+                            hit_band[i] = id;
+                            incidence_band[i] = n.dot(dir).abs();
+                            let z = t * inv_len;
+                            if z >= range.min && z <= range.max {
+                                depth_band[i] = z;
+                            }
+                        }
                     }
                 }
             }
         });
     Frame { intrinsics: *intrinsics, depth, color, hit, incidence }
+}
+
+/// The pyramid holding the rays of pixels `from.0..to.0` × `from.1..to.1`, grown by a pixel on
+/// every side so that rounding cannot put a ray of the tile outside it.
+fn tile_frustum(intrinsics: &Intrinsics, world_from_camera: &Affine3A, from: (usize, usize), to: (usize, usize)) -> Frustum {
+    let (u0, v0, u1, v1) = (from.0 as f64 - 1.0, from.1 as f64 - 1.0, to.0 as f64, to.1 as f64);
+    let corner = |u: f64, v: f64| glam::DVec3::new((u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, 1.0);
+    let corners = [corner(u0, v0), corner(u0, v1), corner(u1, v1), corner(u1, v0)];
+    let middle = corner((u0 + u1) / 2.0, (v0 + v1) / 2.0);
+    let rotation = world_from_camera.matrix3.as_dmat3();
+    let normals = std::array::from_fn(|k| {
+        let n = corners[k].cross(corners[(k + 1) % 4]);
+        let inward = if n.dot(middle) < 0.0 { -n } else { n };
+        glam::Vec3A::from((rotation * inward).as_vec3())
+    });
+    Frustum { origin: world_from_camera.translation, normals }
+}
+
+/// The world-frame unit direction of pixel (u, v)'s ray, and the reciprocal of the length of its
+/// z = 1 direction (which turns distance along the ray into depth along the optical axis).
+#[inline]
+fn pixel_ray(intrinsics: &Intrinsics, rotation: &glam::Mat3A, u: usize, v: usize) -> (Vec3, f32) {
+    let ray_cam = intrinsics.ray(u as f64, v as f64);
+    let inv_len = ray_cam.length_recip();
+    (Vec3::from(*rotation * glam::Vec3A::from(ray_cam * inv_len)), inv_len)
+}
+
+/// Which pixels' rays meet any of `scene`'s primitives (at any range): where known geometry covers
+/// the image, as [`render`]'s `hit` shows it. Rays are cast only inside the rectangle that the
+/// primitives' bounding boxes project to, grown by two pixels against rounding: no ray outside it
+/// can meet them, so the mask is the one casting every pixel's ray gives, at a fraction of the
+/// cost when the primitives cover a small part of the view.
+pub fn coverage(scene: &RayScene, world_from_camera: &Affine3A, intrinsics: &Intrinsics) -> Vec<bool> {
+    let (w, h) = (intrinsics.width as usize, intrinsics.height as usize);
+    let mut covered = vec![false; w * h];
+    let Some((u0, v0, u1, v1)) = projected_window(scene, world_from_camera, intrinsics) else {
+        return covered;
+    };
+    let origin: Vec3 = world_from_camera.translation.into();
+    for v in v0..v1 {
+        for u in u0..u1 {
+            let (dir, _) = pixel_ray(intrinsics, &world_from_camera.matrix3, u, v);
+            covered[v * w + u] = scene.cast(origin, dir, RAY_START_M, f32::INFINITY).is_some();
+        }
+    }
+    covered
+}
+
+/// Where rays start, metres from the camera: nearer surfaces are not seen.
+const RAY_START_M: f32 = 1e-4;
+
+/// The pixel rectangle (columns `u0..u1`, rows `v0..v1`) outside which no ray meets `scene`, if any
+/// ray can. Each bounding box is clipped to the half-space in front of the camera (a hit within the
+/// field of view lies at least half its distance in front), and its corners and edge crossings
+/// projected.
+fn projected_window(scene: &RayScene, world_from_camera: &Affine3A, intrinsics: &Intrinsics) -> Option<(usize, usize, usize, usize)> {
+    const MARGIN_PX: f64 = 2.0;
+    let near = RAY_START_M as f64 * 0.5;
+    let camera_from_world = world_from_camera.inverse();
+    let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
+    for (min, max) in scene.primitive_bounds() {
+        let corners: Vec<glam::DVec3> = (0..8)
+            .map(|k| {
+                let corner = Vec3::new(if k & 1 == 0 { min.x } else { max.x }, if k & 2 == 0 { min.y } else { max.y }, if k & 4 == 0 { min.z } else { max.z });
+                camera_from_world.transform_point3(corner).as_dvec3()
+            })
+            .collect();
+        let mut points: Vec<glam::DVec3> = corners.iter().copied().filter(|c| c.z >= near).collect();
+        for a in 0..8 {
+            for axis in [1, 2, 4] {
+                let b = a | axis;
+                let (p, q) = (corners[a], corners[b]);
+                if b != a && (p.z - near) * (q.z - near) < 0.0 {
+                    points.push(p + (q - p) * ((near - p.z) / (q.z - p.z)));
+                }
+            }
+        }
+        for p in points {
+            let (u, v) = (intrinsics.fx * p.x / p.z + intrinsics.cx, intrinsics.fy * p.y / p.z + intrinsics.cy);
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+    }
+    let clamp = |x: f64, n: u32| x.clamp(0.0, n as f64) as usize;
+    let (u0, u1) = (clamp((lo.0 - MARGIN_PX).floor(), intrinsics.width), clamp((hi.0 + MARGIN_PX).ceil() + 1.0, intrinsics.width));
+    let (v0, v1) = (clamp((lo.1 - MARGIN_PX).floor(), intrinsics.height), clamp((hi.1 + MARGIN_PX).ceil() + 1.0, intrinsics.height));
+    (u0 < u1 && v0 < v1).then_some((u0, v0, u1, v1))
 }
 
 /// The D435-like noise model: depth noise with σ = `depth_sigma_per_m2` · z² (2 % at 2 m by
@@ -198,6 +378,16 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
     (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
+/// `x.round().clamp(0.0, 255.0) as u8`, without the call to the C library's `roundf` that
+/// `round` compiles to on baseline x86-64: truncation, then the half away from zero (for
+/// negative `x` both give 0).
+#[inline]
+fn round_to_u8(x: f32) -> u8 {
+    let whole = x.clamp(0.0, 255.0) as u8;
+    let up = x - whole as f32 >= 0.5;
+    whole.saturating_add(up as u8)
+}
+
 pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
     let w = frame.intrinsics.width as usize;
     let exact = frame.depth.clone();
@@ -223,8 +413,107 @@ pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
                 }
             }
             for c in color_row[u].iter_mut() {
-                *c = (*c as f32 + gaussian(&mut rng) * noise.color_sigma).round().clamp(0.0, 255.0) as u8;
+                *c = round_to_u8(*c as f32 + gaussian(&mut rng) * noise.color_sigma);
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensing::raycast::Shape;
+    use glam::{Mat3, Quat};
+
+    /// Every `f32` from `from` to `to` (both finite, `from < to`), in parallel: whether `same`
+    /// holds for all of them.
+    fn every_f32(from: f32, to: f32, same: impl Fn(f32) -> bool + Sync) -> bool {
+        // Non-negative floats order as their bits, negative ones in reverse.
+        let ordered = |x: f32| if x.is_sign_negative() { -((x.to_bits() & 0x7FFF_FFFF) as i64) } else { x.to_bits() as i64 };
+        let float = |k: i64| if k < 0 { f32::from_bits((-k) as u32 | 0x8000_0000) } else { f32::from_bits(k as u32) };
+        (ordered(from)..=ordered(to)).into_par_iter().all(|k| same(float(k)))
+    }
+
+    #[test]
+    fn srgb_steps_give_the_formulas_value_for_every_f32() {
+        assert!(every_f32(-0.0, 1.0, |c| to_srgb(c) == to_srgb_by_formula(c)));
+        for c in [-1.0, -1e-30, 1.5, 1e30, f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
+            assert_eq!(to_srgb(c), to_srgb_by_formula(c), "{c}");
+        }
+        assert_eq!((to_srgb(0.0), to_srgb(0.5), to_srgb(1.0)), (0, 188, 255));
+    }
+
+    #[test]
+    fn rounding_to_u8_is_rounding_then_clamping_for_every_f32() {
+        let by_std = |x: f32| x.round().clamp(0.0, 255.0) as u8;
+        assert!(every_f32(-2.0, 258.0, |x| round_to_u8(x) == by_std(x)));
+        for x in [-1e30, 1e30, f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
+            assert_eq!(round_to_u8(x), by_std(x), "{x}");
+        }
+    }
+
+    /// Tiles (including the ragged ones at the right and bottom edges) give the frame that
+    /// testing every primitive gives, and so does walking the BVH ray by ray.
+    #[test]
+    fn tiled_rendering_is_exact_against_every_primitive() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let shapes: Vec<Shape> = (0..400)
+            .map(|i| {
+                let c = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.5..3.0));
+                match i % 3 {
+                    0 => Shape::Sphere { center: c, radius: rng.random_range(0.01..0.08) },
+                    1 => Shape::Capsule { a: c, b: c + Vec3::new(rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4), 0.1), radius: rng.random_range(0.003..0.03) },
+                    _ => Shape::Cuboid { center: c, rotation: Mat3::from_euler(glam::EulerRot::XYZ, rng.random(), rng.random(), rng.random()), half_extents: Vec3::new(0.05, 0.03, 0.001) },
+                }
+            })
+            .collect();
+        let (near, far) = shapes.split_at(150);
+        let (near, far) = (RayScene::new(near), RayScene::new(far));
+        let colors = vec![[0.4, 0.5, 0.6]; 400];
+        let layers = [Layer { scene: &near, colors: &colors }, Layer { scene: &far, colors: &colors }];
+        let k = Intrinsics::from_fov(77, 45, 87.0, 58.0);
+        let range = DepthRange { min: 0.1, max: 10.0 };
+        for turn in 0..4 {
+            let pose = Affine3A::from_rotation_translation(Quat::from_rotation_y(turn as f32 * 0.2 - 0.3), Vec3::new(0.1 * turn as f32, 0.0, -0.5));
+            let reference = render_reference(&layers, &pose, &k, range);
+            let hits = reference.hit.iter().filter(|&&h| h != NO_HIT).count();
+            assert!(hits > 500 && hits < reference.hit.len() - 200, "{hits} hits: the view cannot tell");
+            assert_eq!(render(&layers, &pose, &k, range), reference);
+            assert_eq!(render_ray_by_ray(&layers, &pose, &k, range), reference);
+        }
+    }
+
+    /// The windowed mask equals the full render's on small groups of primitives placed all around
+    /// the camera: in front, off to the side, straddling the camera's plane, behind it, and
+    /// around the camera itself.
+    #[test]
+    fn coverage_is_the_full_renders_hit_mask() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let k = Intrinsics::from_fov(96, 72, 87.0, 70.9);
+        let range = DepthRange { min: 0.1, max: 10.0 };
+        let (mut partial, mut empty) = (0, 0);
+        for _ in 0..200 {
+            let pose = Affine3A::from_rotation_translation(Quat::from_euler(glam::EulerRot::XYZ, rng.random(), rng.random(), rng.random()), Vec3::new(rng.random(), rng.random(), rng.random()));
+            let shapes: Vec<Shape> = (0..rng.random_range(1..5))
+                .map(|i| {
+                    let local = Vec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.1..0.4));
+                    let c = pose.transform_point3(local);
+                    match i % 3 {
+                        0 => Shape::Sphere { center: c, radius: rng.random_range(0.005..0.05) },
+                        1 => Shape::Capsule { a: c, b: c + Vec3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2)), radius: rng.random_range(0.005..0.03) },
+                        _ => Shape::Cuboid { center: c, rotation: Mat3::from_euler(glam::EulerRot::XYZ, rng.random(), rng.random(), rng.random()), half_extents: Vec3::new(0.04, 0.02, 0.005) },
+                    }
+                })
+                .collect();
+            let scene = RayScene::new(&shapes);
+            let colors = vec![[0.0; 3]; shapes.len()];
+            let full = render(&[Layer { scene: &scene, colors: &colors }], &pose, &k, range);
+            let expected: Vec<bool> = full.hit.iter().map(|&h| h != NO_HIT).collect();
+            assert_eq!(coverage(&scene, &pose, &k), expected);
+            let covered = expected.iter().filter(|&&c| c).count();
+            partial += (covered > 0 && covered < expected.len() / 3) as usize;
+            empty += (covered == 0) as usize;
+        }
+        assert!(partial >= 50 && empty >= 10, "{partial} views partly covered, {empty} empty: the test cannot tell a window from the full frame");
+    }
 }

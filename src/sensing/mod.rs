@@ -5,6 +5,7 @@
 
 pub mod camera;
 pub mod detect;
+pub mod nearest;
 pub mod output;
 mod plugin;
 pub mod raycast;

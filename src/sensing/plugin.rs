@@ -9,6 +9,7 @@ use glam::DAffine3;
 
 use super::camera::{DepthRange, Frame};
 use super::detect::{Detection, detect};
+use super::nearest::NearestDepth;
 use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
 use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
@@ -72,6 +73,8 @@ pub struct Capture {
     pub range: DepthRange,
     pub frame: Frame,
     pub detections: Vec<Detection>,
+    /// The frame's depth, block by block, for quick free-space checks.
+    pub nearest: Arc<NearestDepth>,
 }
 
 /// Seconds spent on one capture: gathering surfaces and rendering, then detecting.
@@ -129,5 +132,7 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     let rendered = std::time::Instant::now();
     let detections = detect(&frame, &world_from_camera, &scene.spec.detection);
     let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64(), detect_s: rendered.elapsed().as_secs_f64() };
-    (Capture { role, index: 0, world_from_camera, range, frame, detections }, timing)
+    let k = frame.intrinsics;
+    let nearest = Arc::new(NearestDepth::new(&frame.depth, k.width as usize, k.height as usize, range.max));
+    (Capture { role, index: 0, world_from_camera, range, frame, detections, nearest }, timing)
 }

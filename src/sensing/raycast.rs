@@ -171,6 +171,11 @@ impl RayScene {
         Self { shapes: order.iter().map(|&i| shapes[i as usize]).collect(), ids: order, nodes }
     }
 
+    /// Each primitive's axis-aligned bounding box.
+    pub fn primitive_bounds(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+        self.shapes.iter().map(Shape::bounds)
+    }
+
     pub fn len(&self) -> usize {
         self.shapes.len()
     }
@@ -268,6 +273,103 @@ impl RayScene {
             }
         }
         best
+    }
+}
+
+/// A pyramid of rays from one origin (a tile of a camera's pixels): the inward normals of its four
+/// side planes, which pass through the origin.
+#[derive(Clone, Copy, Debug)]
+pub struct Frustum {
+    pub origin: Vec3A,
+    pub normals: [Vec3A; 4],
+}
+
+impl Frustum {
+    /// Whether the box may hold points inside the pyramid within `t_max` of its apex (never
+    /// false where it does).
+    #[inline]
+    fn may_meet(&self, min: Vec3A, max: Vec3A, t_max: f32) -> bool {
+        let nearest = self.origin.clamp(min, max);
+        if nearest.distance_squared(self.origin) > t_max * t_max {
+            return false;
+        }
+        self.normals.iter().all(|&n| {
+            // The box's corner furthest along the normal.
+            let corner = Vec3A::select(n.cmpge(Vec3A::ZERO), max, min);
+            n.dot(corner - self.origin) >= 0.0
+        })
+    }
+}
+
+/// A primitive that rays within a frustum may meet: its bounds, and a lower bound on the distance
+/// from the frustum's apex to it.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidate {
+    min: Vec3A,
+    max: Vec3A,
+    near: f32,
+    index: u32,
+}
+
+impl RayScene {
+    /// Sets `out` to the primitives whose bounds may meet `frustum` within `t_max`, the nearest
+    /// first, for [`cast_among`](Self::cast_among).
+    pub fn gather(&self, frustum: &Frustum, t_max: f32, out: &mut Vec<Candidate>) {
+        out.clear();
+        if self.shapes.is_empty() {
+            return;
+        }
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if !frustum.may_meet(node.min, node.max, t_max) {
+                continue;
+            }
+            if node.count == 0 {
+                stack[top] = node.first;
+                stack[top + 1] = node.first + 1;
+                top += 2;
+                continue;
+            }
+            for k in node.first..node.first + node.count {
+                let (min, max) = self.shapes[k as usize].bounds();
+                let (min, max) = (Vec3A::from(min), Vec3A::from(max));
+                if node.count == 1 || frustum.may_meet(min, max, t_max) {
+                    // Shrunk a little, so that no hit's rounded distance falls below it.
+                    let near = frustum.origin.clamp(min, max).distance(frustum.origin) * (1.0 - 1e-5);
+                    out.push(Candidate { min, max, near, index: k });
+                }
+            }
+        }
+        out.sort_unstable_by(|a, b| a.near.total_cmp(&b.near).then(a.index.cmp(&b.index)));
+    }
+
+    /// [`cast`](Self::cast) for a ray from the apex of a frustum, within it, among the primitives
+    /// [`gather`](Self::gather) found for that frustum: the same nearest hit, with no tree to
+    /// walk. Primitives are tried nearest bound first and the search stops at the first one that
+    /// cannot come nearer than the best hit so far.
+    pub fn cast_among(&self, candidates: &[Candidate], origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<Hit> {
+        let inv = Vec3A::from(dir).recip();
+        let origin_a = Vec3A::from(origin);
+        let mut best: Option<(f32, u32, Vec3)> = None;
+        let mut t_far = t_max;
+        for c in candidates {
+            if c.near >= t_far {
+                break;
+            }
+            let t0 = (c.min - origin_a) * inv;
+            let t1 = (c.max - origin_a) * inv;
+            if t0.min(t1).max_element() > t0.max(t1).min_element().min(t_far) {
+                continue;
+            }
+            if let Some((t, n)) = self.shapes[c.index as usize].intersect(origin, dir, t_min, t_far) {
+                t_far = t;
+                best = Some((t, c.index, n));
+            }
+        }
+        best.map(|(t, i, normal)| Hit { t, id: self.ids[i as usize], normal })
     }
 }
 
