@@ -128,9 +128,10 @@ fn two_runs_with_the_same_seed_report_the_same() {
 #[test]
 fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
     // The lab's C and D are joined to C by HPIRC, from S's images; paper_sim's B G reaches itself.
-    // The lab at seed 5, the shipped demo's: not every seed gets all four (README, "HPIRC").
-    for (path, seed, joined) in [("scenes/lab.ron", Some(5), 2), ("scenes/paper_sim.ron", None, 0)] {
-        let report = run_episode(common::scene(path), RunOptions { seed, ..RunOptions::default() }, |_| {});
+    // Each at its scene's own seed (the shipped demos'): not every seed gets all four of the
+    // lab's apples (README, "HPIRC").
+    for (path, joined) in [("scenes/lab.ron", 2), ("scenes/paper_sim.ron", 0)] {
+        let report = run_episode(common::scene(path), RunOptions::default(), |_| {});
         assert_eq!(report.strategy, "hpirc");
         assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
         assert_eq!(report.outcome, Outcome::Harvested, "{path}");

@@ -3,7 +3,7 @@
 //! model. Pure: no Bevy. Colour and depth come from the same rays (RealSense's "aligned depth").
 
 use glam::{Affine3A, DVec3, Vec3};
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -115,26 +115,6 @@ fn to_srgb_by_formula(linear: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// [`to_srgb_by_formula`] without a `powf` per call (it runs three times a pixel): the value is
-/// how many of the 255 points at which the formula steps up lie at or below `linear`, counted
-/// from a table of the counts at 4,096 even points. The same answer for every `f32` (a test
-/// checks all of 0–1).
-fn to_srgb(linear: f32) -> u8 {
-    let c = linear.clamp(0.0, 1.0);
-    if c.is_nan() {
-        return 0;
-    }
-    let table = SRGB_TABLE.get_or_init(SrgbTable::new);
-    let mut k = table.counts[(c * SRGB_BUCKETS as f32) as usize] as usize;
-    while k < 255 && table.steps[k] <= c {
-        k += 1;
-    }
-    while k > 0 && table.steps[k - 1] > c {
-        k -= 1;
-    }
-    k as u8
-}
-
 const SRGB_BUCKETS: usize = 4096;
 
 /// Where the 8-bit sRGB value steps up, and the value at each of [`SRGB_BUCKETS`] even points.
@@ -144,6 +124,30 @@ struct SrgbTable {
 }
 
 impl SrgbTable {
+    fn get() -> &'static Self {
+        SRGB_TABLE.get_or_init(Self::new)
+    }
+
+    /// [`to_srgb_by_formula`] without a `powf` per call (it runs three times a pixel): the value is
+    /// how many of the 255 points at which the formula steps up lie at or below `linear`, counted
+    /// from a table of the counts at 4,096 even points. The same answer for every `f32` (a test
+    /// checks all of 0–1).
+    #[inline]
+    fn encode(&self, linear: f32) -> u8 {
+        let c = linear.clamp(0.0, 1.0);
+        if c.is_nan() {
+            return 0;
+        }
+        let mut k = self.counts[(c * SRGB_BUCKETS as f32) as usize] as usize;
+        while k < 255 && self.steps[k] <= c {
+            k += 1;
+        }
+        while k > 0 && self.steps[k - 1] > c {
+            k -= 1;
+        }
+        k as u8
+    }
+
     fn new() -> Self {
         let steps = srgb_steps();
         let counts = std::array::from_fn(|b| steps.partition_point(|&step| step <= b as f32 / SRGB_BUCKETS as f32) as u8);
@@ -210,6 +214,7 @@ fn render_with(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intr
     let origin: Vec3 = world_from_camera.translation.into();
     let rotation = world_from_camera.matrix3;
     let light = LIGHT.normalize();
+    let srgb = SrgbTable::get();
     let band = TILE * w;
     depth
         .par_chunks_mut(band)
@@ -248,7 +253,7 @@ fn render_with(layers: &[Layer], world_from_camera: &Affine3A, intrinsics: &Intr
                         if let Some((t, id, normal, base)) = best {
                             let n = if normal.dot(dir) > 0.0 { -normal } else { normal };
                             let shade = 0.35 + 0.65 * n.dot(light).max(0.0);
-                            color_band[i] = base.map(|c| to_srgb(c * shade));
+                            color_band[i] = base.map(|c| srgb.encode(c * shade));
                             hit_band[i] = id;
                             incidence_band[i] = n.dot(dir).abs();
                             let z = t * inv_len;
@@ -352,9 +357,9 @@ fn projected_window(scene: &RayScene, world_from_camera: &Affine3A, intrinsics: 
 
 /// The D435-like noise model: depth noise with σ = `depth_sigma_per_m2` · z² (2 % at 2 m by
 /// default), dropouts at depth edges and where the surface is seen at a grazing angle (the
-/// chance rising to 1 as the incidence goes from `grazing_cos` to edge-on), and
-/// Gaussian colour noise. Rows draw from streams derived from `seed`, so the result does not
-/// depend on the number of threads.
+/// chance rising to 1 as the incidence goes from `grazing_cos` to edge-on), and Gaussian
+/// colour noise of `color_sigma` levels, rounded to whole levels. Rows draw from streams derived
+/// from `seed`, so the result does not depend on the number of threads.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Noise {
     pub depth_sigma_per_m2: f32,
@@ -371,21 +376,71 @@ impl Default for Noise {
     }
 }
 
-fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
-    // Box–Muller.
-    let u1: f32 = rng.random_range(f32::EPSILON..1.0);
-    let u2: f32 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+/// Standard normal draws, two from each Box–Muller transform.
+#[derive(Default)]
+struct Normals {
+    spare: Option<f32>,
 }
 
-/// `x.round().clamp(0.0, 255.0) as u8`, without the call to the C library's `roundf` that
-/// `round` compiles to on baseline x86-64: truncation, then the half away from zero (for
-/// negative `x` both give 0).
-#[inline]
-fn round_to_u8(x: f32) -> u8 {
-    let whole = x.clamp(0.0, 255.0) as u8;
-    let up = x - whole as f32 >= 0.5;
-    whole.saturating_add(up as u8)
+impl Normals {
+    fn next(&mut self, rng: &mut ChaCha8Rng) -> f32 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
+        let u1: f32 = rng.random_range(f32::EPSILON..1.0);
+        let u2: f32 = rng.random();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (sin, cos) = (std::f32::consts::TAU * u2).sin_cos();
+        self.spare = Some(r * sin);
+        r * cos
+    }
+}
+
+/// Gaussian noise of σ levels rounded to whole levels, drawn from 16 random bits: entry i is the
+/// level whose share of the normal distribution holds the quantile (i + ½) / 2¹⁶. The chances
+/// are the rounded Gaussian's to within 2⁻¹⁶ (levels beyond about 4.3 σ are not drawn), for one
+/// table lookup a channel instead of a logarithm and a cosine.
+struct RoundedGaussian {
+    levels: Vec<i16>,
+}
+
+impl RoundedGaussian {
+    const DRAWS: usize = 1 << 16;
+
+    fn new(sigma: f32) -> Self {
+        let sigma = sigma as f64;
+        if sigma <= 0.0 {
+            return Self { levels: vec![0; Self::DRAWS] };
+        }
+        let reach = (8.0 * sigma).ceil() as i64;
+        let mut levels = Vec::with_capacity(Self::DRAWS);
+        let mut level = -reach;
+        let mut below = normal_cdf((level as f64 + 0.5) / sigma);
+        for i in 0..Self::DRAWS {
+            let quantile = (i as f64 + 0.5) / Self::DRAWS as f64;
+            while below <= quantile && level < reach {
+                level += 1;
+                below = normal_cdf((level as f64 + 0.5) / sigma);
+            }
+            levels.push(level.clamp(i16::MIN as i64, i16::MAX as i64) as i16);
+        }
+        Self { levels }
+    }
+
+    #[inline]
+    fn sample(&self, bits: u16) -> i16 {
+        self.levels[bits as usize]
+    }
+}
+
+/// The standard normal distribution function, by Simpson's rule from −10 (to about 10⁻¹²).
+fn normal_cdf(x: f64) -> f64 {
+    let x = x.clamp(-10.0, 10.0);
+    let steps = (((x + 10.0) * 200.0).ceil() as usize).max(2).next_multiple_of(2);
+    let h = (x + 10.0) / steps as f64;
+    let pdf = |t: f64| (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let inner: f64 = (1..steps).map(|k| pdf(-10.0 + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 }).sum();
+    (h / 3.0 * (pdf(-10.0) + inner + pdf(x))).clamp(0.0, 1.0)
 }
 
 pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
@@ -398,9 +453,11 @@ pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
         let neighbours = [(u > 0).then(|| i - 1), (u + 1 < w).then(|| i + 1), (v > 0).then(|| i - w), (i + w < exact.len()).then(|| i + w)];
         neighbours.into_iter().flatten().any(|j| (exact[j] - z).abs() > 0.05)
     };
+    let color_noise = RoundedGaussian::new(noise.color_sigma);
     frame.depth.par_chunks_mut(w).zip(frame.color.par_chunks_mut(w)).enumerate().for_each(|(v, (depth_row, color_row))| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(v as u64);
+        let mut normals = Normals::default();
         for u in 0..w {
             let i = v * w + u;
             let z = depth_row[u];
@@ -409,11 +466,12 @@ pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
                 if grazing || (is_edge(i) && rng.random::<f32>() < noise.edge_dropout) {
                     depth_row[u] = 0.0;
                 } else {
-                    depth_row[u] = (z + gaussian(&mut rng) * noise.depth_sigma_per_m2 * z * z).max(0.0);
+                    depth_row[u] = (z + normals.next(&mut rng) * noise.depth_sigma_per_m2 * z * z).max(0.0);
                 }
             }
-            for c in color_row[u].iter_mut() {
-                *c = round_to_u8(*c as f32 + gaussian(&mut rng) * noise.color_sigma);
+            let bits = rng.next_u64();
+            for (k, c) in color_row[u].iter_mut().enumerate() {
+                *c = (*c as i16).saturating_add(color_noise.sample((bits >> (16 * k)) as u16)).clamp(0, 255) as u8;
             }
         }
     });
@@ -436,20 +494,38 @@ mod tests {
 
     #[test]
     fn srgb_steps_give_the_formulas_value_for_every_f32() {
-        assert!(every_f32(-0.0, 1.0, |c| to_srgb(c) == to_srgb_by_formula(c)));
+        assert!(every_f32(-0.0, 1.0, |c| SrgbTable::get().encode(c) == to_srgb_by_formula(c)));
         for c in [-1.0, -1e-30, 1.5, 1e30, f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
-            assert_eq!(to_srgb(c), to_srgb_by_formula(c), "{c}");
+            assert_eq!(SrgbTable::get().encode(c), to_srgb_by_formula(c), "{c}");
         }
-        assert_eq!((to_srgb(0.0), to_srgb(0.5), to_srgb(1.0)), (0, 188, 255));
+        let srgb = SrgbTable::get();
+        assert_eq!((srgb.encode(0.0), srgb.encode(0.5), srgb.encode(1.0)), (0, 188, 255));
     }
 
+    /// The rounded Gaussian's levels come with the chances of a normal distribution of σ levels,
+    /// rounded; the paired normal draws have mean 0 and variance 1.
     #[test]
-    fn rounding_to_u8_is_rounding_then_clamping_for_every_f32() {
-        let by_std = |x: f32| x.round().clamp(0.0, 255.0) as u8;
-        assert!(every_f32(-2.0, 258.0, |x| round_to_u8(x) == by_std(x)));
-        for x in [-1e30, 1e30, f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
-            assert_eq!(round_to_u8(x), by_std(x), "{x}");
+    fn noise_draws_follow_their_distributions() {
+        let noise = RoundedGaussian::new(4.0);
+        let levels: Vec<f64> = noise.levels.iter().map(|&l| l as f64).collect();
+        let mean = levels.iter().sum::<f64>() / levels.len() as f64;
+        let sd = (levels.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / levels.len() as f64).sqrt();
+        // A normal of σ = 4 rounded to integers has variance 16 + 1/12.
+        assert!(mean.abs() < 1e-3 && (sd - (16.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.01, "mean {mean}, sd {sd}");
+        let share = |k: i16| noise.levels.iter().filter(|&&l| l == k).count() as f64 / RoundedGaussian::DRAWS as f64;
+        for k in -8..=8 {
+            let expected = normal_cdf((k as f64 + 0.5) / 4.0) - normal_cdf((k as f64 - 0.5) / 4.0);
+            assert!((share(k) - expected).abs() <= 2.0 / RoundedGaussian::DRAWS as f64, "level {k}: {} against {expected}", share(k));
         }
+        assert!((normal_cdf(1.0) - 0.841_344_746_068_543).abs() < 1e-10 && (normal_cdf(0.0) - 0.5).abs() < 1e-12);
+        assert!(RoundedGaussian::new(0.0).levels.iter().all(|&l| l == 0));
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut normals = Normals::default();
+        let draws: Vec<f64> = (0..200_000).map(|_| normals.next(&mut rng) as f64).collect();
+        let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+        let var = draws.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / draws.len() as f64;
+        let beyond_two = draws.iter().filter(|d| d.abs() > 2.0).count() as f64 / draws.len() as f64;
+        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.02 && (beyond_two - 0.0455).abs() < 0.002, "mean {mean}, variance {var}, beyond 2σ {beyond_two}");
     }
 
     /// Tiles (including the ragged ones at the right and bottom edges) give the frame that
