@@ -1,5 +1,7 @@
 //! Records the git revision the crate is built from (`POMONA_GIT_REV`), for bench manifests:
-//! shards of different builds are not merged. "unknown" outside a git checkout.
+//! shards of different builds are not merged. "unknown" outside a git checkout; the revision
+//! with `-modified` when the sources differ from it, so that no number is credited to a commit
+//! that did not produce it.
 
 use std::path::Path;
 use std::process::Command;
@@ -16,6 +18,10 @@ fn main() {
     if let Some(reference) = reference.filter(|r| git.join(r).exists()) {
         println!("cargo:rerun-if-changed=.git/{reference}");
     }
+    // And when the sources change or are staged, which can make the tree modified or clean.
+    for path in ["src", "Cargo.toml", "Cargo.lock", "build.rs", ".git/index"] {
+        println!("cargo:rerun-if-changed={path}");
+    }
     let rev = Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .output()
@@ -25,5 +31,12 @@ fn main() {
         .map(|s| s.trim().to_owned())
         .filter(|s| !s.is_empty())
         .unwrap_or_else(|| "unknown".to_owned());
+    let modified = Command::new("git")
+        .args(["status", "--porcelain", "--untracked-files=no", "--", "src", "Cargo.toml", "Cargo.lock", "build.rs"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .is_some_and(|o| !o.stdout.is_empty());
+    let rev = if modified && rev != "unknown" { format!("{rev}-modified") } else { rev };
     println!("cargo:rustc-env=POMONA_GIT_REV={rev}");
 }

@@ -3,9 +3,9 @@
 //! it looked from and the apples it saw, each with the approach corridor its image certifies;
 //! S adds blue apples. Only apples in G's configuration space count.
 
-use bevy::prelude::*;
 use std::sync::Arc;
 
+use bevy::prelude::*;
 use glam::{DAffine3, DQuat, DVec3};
 use petgraph::graph::NodeIndex;
 

@@ -156,6 +156,36 @@ mod tests {
         vec![z; (W * H) as usize]
     }
 
+    /// With the frame's block minima at hand, every check gives the same answer (the same
+    /// blocking pixel included) as reading every pixel, with and without ignored pixels.
+    #[test]
+    fn block_minima_change_no_answer() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (mut passed_at_a_glance, mut blocked) = (0, 0);
+        for _ in 0..40 {
+            let depth: Vec<f32> = (0..W * H).map(|_| if rng.random::<f32>() < 0.05 { 0.0 } else { rng.random_range(1.0..6.0) }).collect();
+            let ignore: Vec<bool> = (0..W * H).map(|_| rng.random::<f32>() < 0.2).collect();
+            let nearest = NearestDepth::new(&depth, W as usize, H as usize, 10.0);
+            for ignored in [None, Some(ignore.as_slice())] {
+                let plain = DepthView { ignore: ignored, ..view(&depth) };
+                let quick = DepthView { nearest: Some(&nearest), ..plain };
+                for _ in 0..200 {
+                    let q = DVec3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.6..0.6), 1.0) * rng.random_range(0.3..4.0);
+                    let clearance = rng.random_range(0.0..0.3);
+                    let answer = check_visible(q, &plain, clearance);
+                    assert_eq!(check_visible(q, &quick, clearance), answer, "{q} with clearance {clearance}");
+                    blocked += matches!(answer, Err(Blocked::Occupied { .. })) as usize;
+                    let k = intrinsics();
+                    let w = (clearance * k.fx / q.z).ceil() as usize;
+                    let (u, v) = ((k.fx * q.x / q.z + k.cx).floor() as usize, (k.fy * q.y / q.z + k.cy).floor() as usize);
+                    passed_at_a_glance += (answer.is_ok() && u >= w && v >= w && nearest.lower_bound((u - w, v - w), (u + w, v + w)).is_some_and(|b| b as f64 >= q.z + clearance)) as usize;
+                }
+            }
+        }
+        assert!(passed_at_a_glance > 500 && blocked > 500, "{passed_at_a_glance} passed by the minima, {blocked} blocked: the test cannot tell");
+    }
+
     #[test]
     fn a_point_is_free_in_front_of_a_wall_with_room_to_spare() {
         let depth = wall(2.0);
