@@ -24,15 +24,28 @@ fn screenshot_sized(name: &str, args: &[&str], size: (u32, u32)) -> Vec<[u8; 3]>
     let shot = std::env::temp_dir().join(format!("pomona-{name}-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&shot);
     let _one_at_a_time = XVFB.lock().unwrap_or_else(|e| e.into_inner());
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 1280x1024x24"])
-        .arg(env!("CARGO_BIN_EXE_pomona"))
-        .args(args)
-        .args(["--size", &format!("{}x{}", size.0, size.1), "--frames", "30", "--screenshot"])
-        .arg(&shot)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("xvfb-run starts");
+    let run = || {
+        Command::new("xvfb-run")
+            .args(["-a", "-s", "-screen 0 1280x1024x24"])
+            .arg(env!("CARGO_BIN_EXE_pomona"))
+            .args(args)
+            .args(["--size", &format!("{}x{}", size.0, size.1), "--frames", "30", "--screenshot"])
+            .arg(&shot)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("xvfb-run starts")
+    };
+    // Started right after the last one stopped, Xvfb now and then hands out a display that
+    // cannot be opened yet: the viewer never got a window, so that try says nothing about it.
+    let mut out = run();
+    for _ in 0..2 {
+        if out.status.success() || !String::from_utf8_lossy(&out.stderr).contains("XOpenDisplayFailed") {
+            break;
+        }
+        eprintln!("{name}: Xvfb's display could not be opened; trying again");
+        std::thread::sleep(std::time::Duration::from_secs(1));
+        out = run();
+    }
     assert!(out.status.success(), "viewer failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).expect("screenshot written")));
     let mut reader = decoder.read_info().unwrap();
