@@ -413,14 +413,15 @@ impl RoundedGaussian {
             return Self { levels: vec![0; Self::DRAWS] };
         }
         let reach = (8.0 * sigma).ceil() as i64;
+        let boundary = |level: i64| (level as f64 + 0.5) / sigma;
         let mut levels = Vec::with_capacity(Self::DRAWS);
         let mut level = -reach;
-        let mut below = normal_cdf((level as f64 + 0.5) / sigma);
+        let mut below = normal_cdf(boundary(level));
         for i in 0..Self::DRAWS {
             let quantile = (i as f64 + 0.5) / Self::DRAWS as f64;
             while below <= quantile && level < reach {
+                below += normal_mass(boundary(level), boundary(level + 1));
                 level += 1;
-                below = normal_cdf((level as f64 + 0.5) / sigma);
             }
             levels.push(level.clamp(i16::MIN as i64, i16::MAX as i64) as i16);
         }
@@ -433,14 +434,19 @@ impl RoundedGaussian {
     }
 }
 
-/// The standard normal distribution function, by Simpson's rule from −10 (to about 10⁻¹²).
+/// The standard normal distribution function, from −10 (to about 10⁻¹²).
 fn normal_cdf(x: f64) -> f64 {
-    let x = x.clamp(-10.0, 10.0);
-    let steps = (((x + 10.0) * 200.0).ceil() as usize).max(2).next_multiple_of(2);
-    let h = (x + 10.0) / steps as f64;
+    normal_mass(-10.0, x.clamp(-10.0, 10.0)).clamp(0.0, 1.0)
+}
+
+/// The standard normal distribution's mass between `a` and `b` (a ≤ b), by Simpson's rule at
+/// steps of at most 1/200.
+fn normal_mass(a: f64, b: f64) -> f64 {
+    let steps = (((b - a) * 200.0).ceil() as usize).max(2).next_multiple_of(2);
+    let h = (b - a) / steps as f64;
     let pdf = |t: f64| (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    let inner: f64 = (1..steps).map(|k| pdf(-10.0 + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 }).sum();
-    (h / 3.0 * (pdf(-10.0) + inner + pdf(x))).clamp(0.0, 1.0)
+    let inner: f64 = (1..steps).map(|k| pdf(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 }).sum();
+    h / 3.0 * (pdf(a) + inner + pdf(b))
 }
 
 pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
