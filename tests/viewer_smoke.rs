@@ -79,7 +79,8 @@ fn path_magenta(pixels: &[[u8; 3]]) -> usize {
 
 #[test]
 fn mid_harvest_the_viewer_draws_the_path_hpirc_found_and_the_control_panel() {
-    // The lab (seed 1): S's trees join apple C at t = 41.2 s; at 45 s they and the path are drawn.
+    // The lab (seed 1): S's trees join the first hidden apple at t = 39.2 s; at 45 s they and the
+    // path are drawn.
     let size = (960, 600);
     let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--quality", "low"], size);
     let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--quality", "low", "--from", "45"], size);
