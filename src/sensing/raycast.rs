@@ -147,6 +147,8 @@ pub struct RayScene {
     shapes: Vec<Shape>,
     /// `ids[i]` is the caller's index of `shapes[i]` (shapes are reordered for the BVH).
     ids: Vec<u32>,
+    /// Each of `shapes`' axis-aligned bounding box, kept for the tiles that gather them.
+    bounds: Vec<(Vec3A, Vec3A)>,
     nodes: Vec<Node>,
 }
 
@@ -168,12 +170,17 @@ impl RayScene {
         if !shapes.is_empty() {
             build(&bounds, &mut order, 0, shapes.len(), 0, &mut nodes);
         }
-        Self { shapes: order.iter().map(|&i| shapes[i as usize]).collect(), ids: order, nodes }
+        Self {
+            shapes: order.iter().map(|&i| shapes[i as usize]).collect(),
+            bounds: order.iter().map(|&i| (bounds[i as usize].0.into(), bounds[i as usize].1.into())).collect(),
+            ids: order,
+            nodes,
+        }
     }
 
     /// Each primitive's axis-aligned bounding box.
     pub fn primitive_bounds(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
-        self.shapes.iter().map(Shape::bounds)
+        self.bounds.iter().map(|&(min, max)| (min.into(), max.into()))
     }
 
     pub fn len(&self) -> usize {
@@ -334,8 +341,7 @@ impl RayScene {
                 continue;
             }
             for k in node.first..node.first + node.count {
-                let (min, max) = self.shapes[k as usize].bounds();
-                let (min, max) = (Vec3A::from(min), Vec3A::from(max));
+                let (min, max) = self.bounds[k as usize];
                 if node.count == 1 || frustum.may_meet(min, max, t_max) {
                     // Shrunk a little, so that no hit's rounded distance falls below it.
                     let near = frustum.origin.clamp(min, max).distance(frustum.origin) * (1.0 - 1e-5);
