@@ -256,8 +256,10 @@ pub enum Event {
     MoveStarted { activity: GraspActivity, target: String },
     /// G's move ended other than as planned.
     MoveFailed { reason: String },
-    /// A contact of an arm link began.
-    Contact { arm: &'static str, link: String, with: &'static str, activity: GraspActivity },
+    /// A contact of an arm link began: with what kind of thing, which `part` (`branch 12`, or
+    /// the other arm's link), and where (`point`, world, on the touched part's surface; none on
+    /// the other arm, whose links are compound shapes).
+    Contact { arm: &'static str, link: String, with: &'static str, part: String, point: Option<[f32; 3]>, activity: GraspActivity },
     /// The gripper closed: on the apple of this scene index, or on nothing.
     Grasp { node: usize, apple: Option<usize> },
     /// The gripper opened over the bin, letting go of this apple node.

@@ -68,7 +68,7 @@ fn an_unreachable_target_fails_with_a_reason() {
 #[test]
 fn link_bodies_touching_an_apple_are_recorded_as_ground_truth() {
     let scene = common::scene("scenes/lab.ron");
-    let apple_a = scene.geometry.apples[0].position;
+    let (apple_a, radius) = (scene.geometry.apples[0].position, scene.geometry.apples[0].radius);
     let mut app = headless_app(scene, RunOptions::default());
     step_ticks(&mut app, 1);
     // Each arm's base stands on its pedestal; nothing else touches before anything moved.
@@ -86,6 +86,17 @@ fn link_bodies_touching_an_apple_are_recorded_as_ground_truth() {
         "no contact of G with apple A recorded: {contacts:?}"
     );
     assert!(contacts.iter().filter(resting).all(|c| c.role == ArmRole::Grasp), "S never moved: {contacts:?}");
+    // The event log names the apple and where on it the finger touched: on its surface.
+    let log = &app.world().resource::<pomona::sim::EventLog>().0;
+    let point = log
+        .iter()
+        .find_map(|e| match &e.event {
+            pomona::sim::Event::Contact { with: "apple", part, point, .. } if part == "apple 0" => *point,
+            _ => None,
+        })
+        .expect("a contact event with apple 0 and a point");
+    let off_surface = (DVec3::from_array(point.map(f64::from)).distance(apple_a) - radius).abs();
+    assert!(off_surface < 0.01, "the contact point {point:?} lies {off_surface} m off apple A's surface");
 }
 
 #[test]

@@ -302,7 +302,8 @@ fn place_arm_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut T
     }
 }
 
-/// Records contacts as they begin and end: a link and a part (or the other arm's link) touch
+/// Records contacts as they begin and end, each beginning logged with the part touched and the
+/// point where (Rapier's deepest contact point, on the part): a link and a part (or the other arm's link) touch
 /// when Rapier's deepest contact point between them is at zero distance or less. Rapier's own
 /// collision events are not used: they fire for pairs within its prediction distance (2 cm by
 /// default), so near misses would count as contacts.
@@ -317,15 +318,20 @@ fn record_arm_contacts(
     mut touching: Local<BTreeSet<(Entity, Entity)>>,
     mut contacts: ResMut<ArmContacts>,
     mut log: ResMut<EventLog>,
+    poses: Query<&GlobalTransform>,
 ) {
     let Ok(context) = rapier.single() else { return };
     let mut now = BTreeSet::new();
+    // Where each touching pair touches, in the local frame of the other collider.
+    let mut at = std::collections::BTreeMap::new();
     for (this, _) in &links {
         for pair in context.contact_pairs_with(this) {
-            let other = if pair.collider1() == Some(this) { pair.collider2() } else { pair.collider1() };
+            let this_first = pair.collider1() == Some(this);
+            let other = if this_first { pair.collider2() } else { pair.collider1() };
             let Some(other) = other else { continue };
-            if pair.find_deepest_contact().is_some_and(|(_, contact)| contact.dist() <= 0.0) {
+            if let Some((_, contact)) = pair.find_deepest_contact().filter(|(_, contact)| contact.dist() <= 0.0) {
                 now.insert((this, other));
+                at.insert((this, other), if this_first { contact.local_p2() } else { contact.local_p1() });
             }
         }
     }
@@ -333,18 +339,20 @@ fn record_arm_contacts(
     for (&(this, other), started) in now.difference(&touching).map(|p| (p, true)).chain(touching.difference(&now).map(|p| (p, false))) {
         let Ok((_, link)) = links.get(this) else { continue };
         let Ok(arm) = arms.get(link.arm) else { continue };
-        let touched = match (parts.get(other), links.get(other).and_then(|(_, l)| arms.get(l.arm))) {
-            (Ok(part), _) => Touched::Part(part.kind),
-            (_, Ok(other_arm)) if other_arm.role != arm.role => Touched::Arm(other_arm.role),
+        let (touched, part) = match (parts.get(other), links.get(other).and_then(|(_, l)| arms.get(l.arm).map(|a| (a, l)))) {
+            (Ok(part), _) => (Touched::Part(part.kind), part.kind.label()),
+            (_, Ok((other_arm, l))) if other_arm.role != arm.role => (Touched::Arm(other_arm.role), format!("{} arm {}", other_arm.role.name(), other_arm.model.links[l.link].name)),
             _ => continue,
         };
-        found.push(ArmContact { tick: clock.tick, role: arm.role, link: arm.model.links[link.link].name.clone(), touched, activity: *activity, started });
+        // A part is one simple collider on its entity, so its local frame is the entity's.
+        let point = matches!(touched, Touched::Part(_)).then(|| at.get(&(this, other)).zip(poses.get(other).ok())).flatten().map(|(p, pose)| pose.transform_point(*p).to_array());
+        found.push((ArmContact { tick: clock.tick, role: arm.role, link: arm.model.links[link.link].name.clone(), touched, activity: *activity, started }, part, point));
     }
     *touching = now;
     // Entities carry no meaning: sort so that every run records the same list.
-    found.sort_by(|x, y| (x.role, &x.link, x.touched, x.started).cmp(&(y.role, &y.link, y.touched, y.started)));
-    for c in found.iter().filter(|c| c.started) {
-        log.push(clock.tick, Event::Contact { arm: c.role.name(), link: c.link.clone(), with: c.touched.name(), activity: c.activity });
+    found.sort_by(|(x, px, _), (y, py, _)| (x.role, &x.link, x.touched, x.started, px).cmp(&(y.role, &y.link, y.touched, y.started, py)));
+    for (c, part, point) in found.iter().filter(|(c, ..)| c.started) {
+        log.push(clock.tick, Event::Contact { arm: c.role.name(), link: c.link.clone(), with: c.touched.name(), part: part.clone(), point: *point, activity: c.activity });
     }
-    contacts.0.extend(found);
+    contacts.0.extend(found.into_iter().map(|(c, ..)| c));
 }

@@ -64,6 +64,19 @@ impl PartKind {
         };
         (tag << 32) | index as u64
     }
+
+    /// The part as reports name it: its kind and its index in the scene's lists (a procedural
+    /// tree's as `edit --bake` writes them).
+    pub fn label(self) -> String {
+        match self {
+            PartKind::Ground => "ground".to_owned(),
+            PartKind::Branch(i) => format!("branch {i}"),
+            PartKind::Leaf(i) => format!("leaf {i}"),
+            PartKind::Apple(i) => format!("apple {i}"),
+            PartKind::BinWall(i) => format!("bin wall {i}"),
+            PartKind::Pedestal(i) => format!("pedestal {i}"),
+        }
+    }
 }
 
 /// Leaves are plates this thick, metres.

@@ -60,11 +60,12 @@ fn collect_contacts(log: Res<EventLog>, mut flashes: ResMut<Flashes>, clock: Res
     let now = clock.seconds(&settings);
     let start = flashes.seen.min(log.0.len());
     for e in &log.0[start..] {
-        let Event::Contact { arm, link, with, .. } = &e.event else { continue };
+        let Event::Contact { arm, link, with, point, .. } = &e.event else { continue };
         if *with == "pedestal" {
             continue;
         }
-        let at = links.iter().find(|(l, _)| arms.get(l.arm).is_ok_and(|a| a.role.name() == *arm && a.model.links[l.link].name == *link)).map(|(_, t)| t.translation);
+        // Where it touched; against the other arm, at the link.
+        let at = point.map(Vec3::from_array).or_else(|| links.iter().find(|(l, _)| arms.get(l.arm).is_ok_and(|a| a.role.name() == *arm && a.model.links[l.link].name == *link)).map(|(_, t)| t.translation));
         if let Some(at) = at {
             flashes.lit.push((at, e.tick as f64 * settings.timestep_s, *with == "wood"));
         }
