@@ -49,7 +49,8 @@ fn draw_frusta(arms: Query<&Arm>, scene: Res<CurrentScene>, mut gizmos: Gizmos) 
     }
 }
 
-/// Contacts that began lately: where (the link's position then) and when.
+/// Contacts that began lately: where (the contact point; against the other arm, the link's
+/// position then) and when.
 #[derive(Resource, Default)]
 struct Flashes {
     seen: usize,
