@@ -178,6 +178,23 @@ impl Timeline {
         })
     }
 
+    /// The contacts that began within `window` tick indices up to and with `k`, where the event
+    /// says where (recordings before contact points were logged do not): (tick index, point,
+    /// whether it was wood). An arm's base on its own pedestal is left out.
+    pub fn contacts_near(&self, k: usize, window: usize) -> Vec<(usize, [f32; 3], bool)> {
+        let ticks = &self.recording.ticks;
+        let end = k.min(ticks.len().saturating_sub(1));
+        (k.saturating_sub(window)..=end)
+            .flat_map(|i| ticks[i].events.iter().map(move |e| (i, e)))
+            .filter(|(_, e)| e.get("event").and_then(Value::as_str) == Some("contact") && e.get("with").and_then(Value::as_str) != Some("pedestal"))
+            .filter_map(|(i, e)| {
+                let p: Vec<f32> = e.get("point")?.as_array()?.iter().filter_map(|x| x.as_f64().map(|x| x as f32)).collect();
+                let point: [f32; 3] = p.try_into().ok()?;
+                Some((i, point, e.get("with").and_then(Value::as_str) == Some("wood")))
+            })
+            .collect()
+    }
+
     /// The first tick index after `from` with an event of `kind` (`grasp`, `hpirc`, `contact`,
     /// `state`, ...), if any.
     pub fn next_event(&self, from: usize, kind: &str) -> Option<usize> {
@@ -254,6 +271,21 @@ mod tests {
         let (node, trees) = m.graph.trees.0.clone().unwrap();
         assert_eq!((node, trees.start.len(), TreesView::edges(&trees.start).count()), (1, 4, 3));
         assert!(timeline.moment(230).unwrap().graph.trees.view().unwrap().start.len() == 2);
+    }
+
+    #[test]
+    fn contacts_near_a_tick_are_those_that_began_in_the_window_before_it_with_a_point() {
+        let mut rec = recording(100);
+        rec.ticks[40].events.push(json!({"event": "contact", "arm": "grasp", "with": "wood", "part": "branch 3", "point": [0.5, 0.25, 1.0]}));
+        rec.ticks[42].events.push(json!({"event": "contact", "arm": "grasp", "with": "leaf", "part": "leaf 1", "point": [0.0, 0.0, 0.5]}));
+        rec.ticks[42].events.push(json!({"event": "contact", "arm": "grasp", "with": "other_arm", "part": "search arm wrist_1_link", "point": null}));
+        rec.ticks[43].events.push(json!({"event": "contact", "arm": "grasp", "with": "pedestal", "part": "pedestal 0", "point": [0.5, 0.0, 0.6]}));
+        let timeline = Timeline::new(rec, vec![]);
+        assert_eq!(timeline.contacts_near(45, 10), vec![(40, [0.5, 0.25, 1.0], true), (42, [0.0, 0.0, 0.5], false)]);
+        assert_eq!(timeline.contacts_near(41, 1), vec![(40, [0.5, 0.25, 1.0], true)]);
+        assert_eq!(timeline.contacts_near(39, 10), vec![]);
+        assert_eq!(timeline.contacts_near(60, 10), vec![]);
+        assert_eq!(timeline.contacts_near(5000, 10000).len(), 2, "clamped to the end");
     }
 
     #[test]

@@ -27,7 +27,7 @@ pub(super) fn plugin(app: &mut App) {
 /// How far the frusta are drawn, metres.
 const FRUSTUM_DEPTH_M: f32 = 0.6;
 /// How long a contact stays lit, simulated seconds.
-const FLASH_S: f64 = 1.0;
+pub(super) const FLASH_S: f64 = 1.0;
 
 fn draw_frusta(arms: Query<&Arm>, scene: Res<CurrentScene>, mut gizmos: Gizmos) {
     for arm in &arms {
@@ -79,10 +79,16 @@ fn collect_contacts(log: Res<EventLog>, mut flashes: ResMut<Flashes>, clock: Res
 fn draw_contacts(flashes: Res<Flashes>, clock: Res<SimClock>, settings: Res<SimSettings>, mut gizmos: Gizmos) {
     let now = clock.seconds(&settings);
     for (at, t, wood) in &flashes.lit {
-        let fade = (1.0 - (now - t) / FLASH_S).clamp(0.0, 1.0) as f32;
-        let colour = if *wood { Color::srgba(1.0, 0.0, 0.0, fade) } else { Color::srgba(1.0, 0.6, 0.0, fade) };
-        gizmos.sphere(Isometry3d::from_translation(*at), 0.06 + 0.04 * (1.0 - fade), colour);
+        flash(&mut gizmos, *at, ((now - t) / FLASH_S) as f32, *wood);
     }
+}
+
+/// One contact's flash at `at`, `age` of the way through its [`FLASH_S`]: a sphere growing as it
+/// fades, red for wood, orange for the rest.
+pub(super) fn flash(gizmos: &mut Gizmos, at: Vec3, age: f32, wood: bool) {
+    let fade = (1.0 - age).clamp(0.0, 1.0);
+    let colour = if wood { Color::srgba(1.0, 0.0, 0.0, fade) } else { Color::srgba(1.0, 0.6, 0.0, fade) };
+    gizmos.sphere(Isometry3d::from_translation(at), 0.06 + 0.04 * (1.0 - fade), colour);
 }
 
 /// G's workspace shell (two spheres about its shoulder) and, while S works on an apple, the box

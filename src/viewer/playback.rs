@@ -3,6 +3,8 @@
 //! and apples where the timeline says ([`Timeline`]) and draws the graph of that moment. The
 //! camera panels render the recorded poses.
 //!
+//! Contacts flash where they touched, as in a run (for recordings that logged where).
+//!
 //! Keys: Space play/pause; Right/Left one tick (with Shift one second); Up/Down speed ×2/÷2;
 //! Home/End; P, H, C, S the next pick, HPIRC attempt, contact, state change. The timeline at the
 //! bottom is a slider to drag, with the same buttons.
@@ -44,7 +46,7 @@ pub(super) struct Shown(pub Option<Moment>);
 pub(super) fn plugin(app: &mut App) {
     app.init_resource::<Shown>()
         .add_systems(Update, (controls.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), advance, show, place_links).chain())
-        .add_systems(Update, (draw_graph, update_hud).after(show))
+        .add_systems(Update, (draw_graph, draw_contacts, update_hud).after(show))
         .add_systems(Startup, spawn_hud)
         .add_systems(bevy_egui::EguiPrimaryContextPass, timeline_panel);
 }
@@ -187,6 +189,15 @@ fn place_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut Trans
                 *transform = crate::robot::affine_to_transform(&(arm.world_from_base * *pose));
             }
         }
+    }
+}
+
+/// The contacts that began in the last [`FLASH_S`](super::overlays::FLASH_S) before the
+/// moment shown, flashed where they touched as in a run.
+fn draw_contacts(player: Res<Player>, settings: Res<crate::sim::SimSettings>, mut gizmos: Gizmos) {
+    let window = (super::overlays::FLASH_S / settings.timestep_s).round() as usize;
+    for (k, point, wood) in player.timeline.contacts_near(player.at, window) {
+        super::overlays::flash(&mut gizmos, Vec3::from_array(point), (player.at - k) as f32 / window as f32, wood);
     }
 }
 
