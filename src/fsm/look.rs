@@ -13,7 +13,7 @@ use super::{Harvester, arm, log, tick};
 use crate::graph::{Certificate, Corridor, NodeOutcome, Provenance, Sighting};
 use crate::motion::grasp::reachable_grasp;
 use crate::planning::approach::{Hand, NoApproach, plan_approach, seen_in_the_way};
-use crate::planning::free_space::{DepthView, pixels_within};
+use crate::planning::free_space::DepthView;
 use crate::robot::{Arm, GRASP_TOLERANCE_M};
 use crate::robot::kinematics::hand_extent;
 use crate::scene::{ArmRole, BinSpec};
@@ -71,13 +71,11 @@ const FRAMES_KEPT: usize = 12;
 pub(super) struct KeptFrames(pub Vec<Capture>);
 
 /// The approach G could take from where it stands to a detection in `shot`, G's own frame,
-/// certified in that frame (its own blob, and the pixels on its sphere, do not block it).
+/// certified in that frame (its own surface does not block it: [`own_surface`]).
 pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection) -> Result<Corridor, NoApproach> {
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let certificate = Certificate { camera: shot.role.name().to_owned(), frame: shot.index, tick: tick(world), world_from_camera: shot.world_from_camera };
-    let plain = depth_view(shot);
-    let mut own = pixels_within(&plain, d.center, d.radius + OWN_SURFACE_TOLERANCE_M);
-    own.extend(&d.blob);
+    let own = own_surface(shot, d);
     with_arm_view(world, ArmRole::Grasp, shot, &own, |view, hand, g| plan_approach(view, step, d.center, d.radius, hand, &g.world_from_tcp, &g.q, certificate))
 }
 
@@ -85,6 +83,12 @@ pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection)
 /// this much (the detection's error): its rim, which colour segmentation leaves out of the blob,
 /// then does not block its own grasp.
 const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
+
+/// The pixels of `shot` that are detection `d`'s own apple, which do not block its grasp
+/// ([`own_pixels`](crate::planning::free_space::own_pixels)).
+pub(super) fn own_surface(shot: &Capture, d: &Detection) -> Vec<u32> {
+    crate::planning::free_space::own_pixels(&depth_view(shot), d.center, d.radius, OWN_SURFACE_TOLERANCE_M, &d.blob)
+}
 
 /// `shot` as a depth view, nothing ignored.
 pub(super) fn depth_view(shot: &Capture) -> DepthView<'_> {

@@ -25,7 +25,7 @@ use super::{Harvester, arm, log};
 use crate::graph::{Certificate, Corridor, NodeKind, NodeOutcome, Provenance};
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free, track};
-use crate::planning::free_space::{DepthView, pixels_within};
+use crate::planning::free_space::DepthView;
 use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
@@ -678,7 +678,7 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let plain = depth_view(shot);
     let mut ignore = vec![false; shot.frame.depth.len()];
-    for i in pixels_within(&plain, center, radius + OWN_SURFACE_TOLERANCE_M).into_iter().chain(seen.blob.iter().copied()) {
+    for i in super::look::own_surface(shot, seen) {
         ignore[i as usize] = true;
     }
     let target_view = DepthView { ignore: Some(&ignore), ..plain };
@@ -709,9 +709,6 @@ pub(super) fn goal_for(
     })
 }
 
-/// A pixel is the target apple's own when its point lies within the apple's estimated sphere
-/// grown by this much: its surface does not block its own grasp.
-const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
 
 /// TCP poses sampled per metre along each edge when checking that G can follow a path.
 const FOLLOW_SAMPLES_PER_M: f64 = 50.0;

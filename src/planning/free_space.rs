@@ -136,6 +136,18 @@ pub fn pixels_within(view: &DepthView, center: DVec3, radius: f64) -> Vec<u32> {
     inside
 }
 
+/// The pixels of a detected apple (centre, radius, and its colour `blob`) that do not block
+/// its own grasp: those whose point lies within its sphere grown by `tolerance` (the rim colour
+/// segmentation leaves out), and the blob's pixels no nearer than the sphere's front. A blob may
+/// hold another apple touching this one in the image; where that apple hangs in front, it
+/// hides the space round this one, and it blocks like anything else.
+pub fn own_pixels(view: &DepthView, center: DVec3, radius: f64, tolerance: f64, blob: &[u32]) -> Vec<u32> {
+    let front = view.camera_from_world.transform_point3(center).z - radius - tolerance;
+    let mut own = pixels_within(view, center, radius + tolerance);
+    own.extend(blob.iter().copied().filter(|&i| view.depth[i as usize] as f64 >= front));
+    own
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,6 +196,23 @@ mod tests {
             }
         }
         assert!(passed_at_a_glance > 500 && blocked > 500, "{passed_at_a_glance} passed by the minima, {blocked} blocked: the test cannot tell");
+    }
+
+    /// A blob's pixels count as the apple's own only at or behind its front: an apple in
+    /// front that the colour blob took in blocks.
+    #[test]
+    fn a_blob_pixel_nearer_than_the_apple_is_not_its_own() {
+        let mut depth = wall(2.0);
+        // The apple, centre 1.0 m ahead, radius 0.05: its face reads 0.95 over its middle pixels;
+        // a nearer apple at 0.6 m beside it, in the same blob; a farther pixel of the blob at 1.2.
+        let (face, nearer, farther) = (23 * W + 31, 23 * W + 40, 23 * W + 20);
+        depth[face as usize] = 0.95;
+        depth[nearer as usize] = 0.6;
+        depth[farther as usize] = 1.2;
+        let v = view(&depth);
+        let own = own_pixels(&v, DVec3::new(0.0, 0.0, 1.0), 0.05, 0.01, &[face, nearer, farther]);
+        assert!(own.contains(&face) && own.contains(&farther), "{own:?}");
+        assert!(!own.contains(&nearer), "{own:?}");
     }
 
     #[test]
