@@ -709,7 +709,6 @@ pub(super) fn goal_for(
     })
 }
 
-
 /// TCP poses sampled per metre along each edge when checking that G can follow a path.
 const FOLLOW_SAMPLES_PER_M: f64 = 50.0;
 

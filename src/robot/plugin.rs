@@ -303,10 +303,10 @@ fn place_arm_links(arms: Query<&Arm, Changed<Arm>>, mut transforms: Query<&mut T
 }
 
 /// Records contacts as they begin and end, each beginning logged with the part touched and the
-/// point where (Rapier's deepest contact point, on the part): a link and a part (or the other arm's link) touch
-/// when Rapier's deepest contact point between them is at zero distance or less. Rapier's own
-/// collision events are not used: they fire for pairs within its prediction distance (2 cm by
-/// default), so near misses would count as contacts.
+/// point where (Rapier's deepest contact point, on the part). A link and a part (or the other
+/// arm's link) touch when Rapier's deepest contact point between them is at zero distance or
+/// less. Rapier's own collision events are not used: they fire for pairs within its prediction
+/// distance (2 cm by default), so near misses would count as contacts.
 #[allow(clippy::too_many_arguments)]
 fn record_arm_contacts(
     rapier: ReadRapierContext,
