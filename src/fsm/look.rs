@@ -107,19 +107,16 @@ pub(super) fn depth_view(shot: &Capture) -> DepthView<'_> {
 /// view in which the arm's own hand and the pixels `also_ignore` do not block.
 pub(super) fn with_arm_view<R>(world: &mut World, role: ArmRole, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
     let own = own_hand_pixels(world, role, shot);
-    let merged: Vec<bool>;
-    let ignore: &[bool] = if also_ignore.is_empty() {
-        &own
-    } else {
-        let mut m = own.as_ref().clone();
+    // The kept mask as it is when nothing else is ignored, a copy otherwise.
+    let mut ignore = std::borrow::Cow::Borrowed(own.as_slice());
+    if !also_ignore.is_empty() {
+        let merged = ignore.to_mut();
         for &i in also_ignore {
-            m[i as usize] = true;
+            merged[i as usize] = true;
         }
-        merged = m;
-        &merged
-    };
+    }
     with_hand(world, role, |hand, a| {
-        let view = DepthView { ignore: Some(ignore), ..depth_view(shot) };
+        let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
         f(&view, hand, a)
     })
 }

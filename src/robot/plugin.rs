@@ -321,22 +321,22 @@ fn record_arm_contacts(
     poses: Query<&GlobalTransform>,
 ) {
     let Ok(context) = rapier.single() else { return };
-    let mut now = BTreeSet::new();
-    // Where each touching pair touches, in the local frame of the other collider.
-    let mut at = std::collections::BTreeMap::new();
+    // The pairs touching now, each with where it touches, in the other collider's local frame.
+    let mut now = std::collections::BTreeMap::new();
     for (this, _) in &links {
         for pair in context.contact_pairs_with(this) {
             let this_first = pair.collider1() == Some(this);
             let other = if this_first { pair.collider2() } else { pair.collider1() };
             let Some(other) = other else { continue };
             if let Some((_, contact)) = pair.find_deepest_contact().filter(|(_, contact)| contact.dist() <= 0.0) {
-                now.insert((this, other));
-                at.insert((this, other), if this_first { contact.local_p2() } else { contact.local_p1() });
+                now.insert((this, other), if this_first { contact.local_p2() } else { contact.local_p1() });
             }
         }
     }
+    let began = now.keys().filter(|p| !touching.contains(p)).map(|p| (p, true));
+    let ended = touching.iter().filter(|p| !now.contains_key(p)).map(|p| (p, false));
     let mut found = Vec::new();
-    for (&(this, other), started) in now.difference(&touching).map(|p| (p, true)).chain(touching.difference(&now).map(|p| (p, false))) {
+    for (&(this, other), started) in began.chain(ended) {
         let Ok((_, link)) = links.get(this) else { continue };
         let Ok(arm) = arms.get(link.arm) else { continue };
         let (touched, part) = match (parts.get(other), links.get(other).and_then(|(_, l)| arms.get(l.arm).map(|a| (a, l)))) {
@@ -345,10 +345,10 @@ fn record_arm_contacts(
             _ => continue,
         };
         // A part is one simple collider on its entity, so its local frame is the entity's.
-        let point = matches!(touched, Touched::Part(_)).then(|| at.get(&(this, other)).zip(poses.get(other).ok())).flatten().map(|(p, pose)| pose.transform_point(*p).to_array());
+        let point = matches!(touched, Touched::Part(_)).then(|| now.get(&(this, other)).zip(poses.get(other).ok())).flatten().map(|(p, pose)| pose.transform_point(*p).to_array());
         found.push((ArmContact { tick: clock.tick, role: arm.role, link: arm.model.links[link.link].name.clone(), touched, activity: *activity, started }, part, point));
     }
-    *touching = now;
+    *touching = now.into_keys().collect();
     // Entities carry no meaning: sort so that every run records the same list.
     found.sort_by(|(x, px, _), (y, py, _)| (x.role, &x.link, x.touched, x.started, px).cmp(&(y.role, &y.link, y.touched, y.started, py)));
     for (c, part, point) in found.iter().filter(|(c, ..)| c.started) {

@@ -428,6 +428,19 @@ impl RoundedGaussian {
         Self { levels }
     }
 
+    /// The table for `sigma`, built once for each σ the process meets (a scene has one), not
+    /// once a frame.
+    fn shared(sigma: f32) -> std::sync::Arc<Self> {
+        static TABLES: std::sync::Mutex<Vec<(u32, std::sync::Arc<RoundedGaussian>)>> = std::sync::Mutex::new(Vec::new());
+        let mut tables = TABLES.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, table)) = tables.iter().find(|(bits, _)| *bits == sigma.to_bits()) {
+            return table.clone();
+        }
+        let table = std::sync::Arc::new(Self::new(sigma));
+        tables.push((sigma.to_bits(), table.clone()));
+        table
+    }
+
     #[inline]
     fn sample(&self, bits: u16) -> i16 {
         self.levels[bits as usize]
@@ -459,7 +472,7 @@ pub fn apply_noise(frame: &mut Frame, noise: &Noise, seed: u64) {
         let neighbours = [(u > 0).then(|| i - 1), (u + 1 < w).then(|| i + 1), (v > 0).then(|| i - w), (i + w < exact.len()).then(|| i + w)];
         neighbours.into_iter().flatten().any(|j| (exact[j] - z).abs() > 0.05)
     };
-    let color_noise = RoundedGaussian::new(noise.color_sigma);
+    let color_noise = RoundedGaussian::shared(noise.color_sigma);
     frame.depth.par_chunks_mut(w).zip(frame.color.par_chunks_mut(w)).enumerate().for_each(|(v, (depth_row, color_row))| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(v as u64);
