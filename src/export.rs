@@ -6,20 +6,22 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use bevy::ecs::world::World;
 use glam::{DAffine3, DMat3, DMat4, DVec3};
+use petgraph::graph::NodeIndex;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::app::{headless_app, step_ticks};
-use crate::fsm::{HpircFocus, SearchArm};
+use crate::fsm::SearchArm;
 use crate::planning::free_space::DepthView;
 use crate::planning::hpirc::{DrawnNode, GraspShell, HandBalls, InImage, TreesView, Volume, solve_view};
 use crate::planning::rrt::Params;
 use crate::scene::LoadedScene;
 use crate::sensing::camera::Intrinsics;
 use crate::sensing::output::{camera_json, write_depth_png};
-use crate::sim::{EpisodeStatus, RunOptions, Strategy};
+use crate::sim::{EpisodeStatus, Graph, RunOptions, Strategy};
 
 /// `problem.json`'s format version.
 pub const PROBLEM_VERSION: u32 = 1;
@@ -48,19 +50,32 @@ pub struct Exported {
     pub views: usize,
 }
 
-/// Runs `scene` with HPIRC until S is done with its first apple (or the one hanging nearest
-/// `focus`, when given), then writes that attempt into `out`.
-pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, focus: Option<DVec3>, out: &Path) -> Result<Exported, ExportError> {
+/// How near an apple node must lie to the named apple to be taken for it, metres.
+const TARGET_RADIUS_M: f64 = 0.1;
+
+/// Runs `scene` with HPIRC, as any run goes, until S is done with its first apple (or with the
+/// apple hanging at `target`, when given), then writes that attempt into `out`.
+pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, target: Option<DVec3>, out: &Path) -> Result<Exported, ExportError> {
     let mut app = headless_app(scene, RunOptions { strategy: Some(Strategy::Hpirc), ..options });
-    app.world_mut().resource_mut::<HpircFocus>().0 = focus;
-    while app.world().resource::<SearchArm>().attempts.is_empty() {
+    let is_wanted = |world: &World, node: usize| target.is_none_or(|p| world.resource::<Graph>().node(NodeIndex::new(node)).position.distance(p) < TARGET_RADIUS_M);
+    // One tick at a time: S's views of an attempt are there until it takes its next apple, a
+    // few ticks on.
+    let mut checked = 0;
+    let attempt = loop {
+        let attempts = &app.world().resource::<SearchArm>().attempts;
+        if let Some(a) = attempts[checked..].iter().find(|a| is_wanted(app.world(), a.node)) {
+            break a.clone();
+        }
+        checked = attempts.len();
         if app.world().resource::<EpisodeStatus>().outcome.is_some() {
-            return Err(ExportError::Nothing("the episode ended before S made an HPIRC attempt for that apple".into()));
+            return Err(ExportError::Nothing(match target {
+                None => "the episode ended before S made an HPIRC attempt".into(),
+                Some(p) => never_attempted(app.world(), p),
+            }));
         }
         step_ticks(&mut app, 1);
-    }
+    };
     let search = app.world().resource::<SearchArm>();
-    let attempt = search.attempts[0].clone();
     let problem = search.problem.clone().ok_or_else(|| ExportError::Nothing(format!("S gave node {} up before it grew its trees in any view", attempt.node)))?;
     std::fs::create_dir_all(out).map_err(|e| file_error(out, e))?;
     let names: Vec<String> = (0..search.views.len()).map(|k| format!("view_{k}")).collect();
@@ -90,6 +105,19 @@ pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, focus: Option<
     });
     write_json(&out.join("result.json"), &result)?;
     Ok(Exported { node: attempt.node, found: attempt.found, views: names.len() })
+}
+
+/// Why S made no attempt for the apple at `target` in a whole episode.
+fn never_attempted(world: &World, target: DVec3) -> String {
+    let graph = world.resource::<Graph>();
+    let node = graph.nodes().filter(|(_, n)| n.apple.is_some() && n.position.distance(target) < TARGET_RADIUS_M).min_by(|a, b| a.1.position.distance(target).total_cmp(&b.1.position.distance(target)));
+    match node {
+        None => "no camera detected that apple in the episode, so S never searched for it".into(),
+        Some((n, node)) if node.apple.as_ref().is_some_and(|r| r.certified) => {
+            format!("G joined that apple (node {}) to C from its own images, so S never searched for it", n.index())
+        }
+        Some((n, _)) => format!("the episode ended before S searched for that apple (node {})", n.index()),
+    }
 }
 
 fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), ExportError> {

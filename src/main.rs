@@ -209,7 +209,7 @@ enum Command {
         replan: Option<HpircCommand>,
         /// Scene file.
         scene: Option<PathBuf>,
-        /// The label of the apple S is to take first (default: whichever it takes first).
+        /// The label of the apple whose attempt to export (default: S's first attempt in the run).
         #[arg(long)]
         target: Option<String>,
         /// Output folder.
@@ -445,7 +445,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
                 return Err(Failure { message: "pomona hpirc needs a SCENE and --out DIR (or: pomona hpirc replan DIR)".into(), status: 2 });
             };
             let scene = load_episode(&scene, &episode)?;
-            let focus = match &target {
+            let at = match &target {
                 None => None,
                 Some(label) => Some(
                     scene
@@ -457,7 +457,10 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
                         .ok_or_else(|| Failure { message: format!("--target {label}: the scene has no apple labelled so"), status: 2 })?,
                 ),
             };
-            let exported = pomona::export::export_hpirc(scene, episode.options(), focus, &out).map_err(export_failure)?;
+            let exported = pomona::export::export_hpirc(scene, episode.options(), at, &out).map_err(|e| match &target {
+                Some(label) => Failure { message: format!("--target {label}: {e}"), ..export_failure(e) },
+                None => export_failure(e),
+            })?;
             let found = if exported.found { "joined to C" } else { "not joined" };
             println!("node {} {found} after {} views; written to {}", exported.node, exported.views, out.display());
             Ok(ExitCode::SUCCESS)

@@ -170,9 +170,9 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     let dir = std::env::temp_dir().join(format!("pomona-hpirc-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out_arg = dir.to_str().unwrap();
-    // D: C hangs behind D in S's view, and while D hangs there it hides the space round C, so
-    // S's first apple to join is D (README, "HPIRC").
-    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "D", "--out", out_arg]);
+    // C hangs behind D in S's view: S joins D first, G picks it, and then S joins C; the export
+    // runs the whole episode to C's attempt (README, "HPIRC").
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "C", "--out", out_arg]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let problem: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("problem.json")).unwrap()).unwrap();
     for key in ["version", "starts", "goal", "bounds_h", "epsilon_m", "clearance_m", "check_step_m", "min_range_m", "max_range_m", "grasp_shell", "iterations_per_view", "views"] {
@@ -186,7 +186,7 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
         }
     }
     let result: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
-    assert_eq!(result["found"], true, "HPIRC joins D in the lab: {result}");
+    assert_eq!(result["found"], true, "HPIRC joins C in the lab: {result}");
     let view = result["view"].as_u64().unwrap().to_string();
     let out = pomona(&["hpirc", "replan", out_arg, "--view", &view, "--seeds", "0..5", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -204,6 +204,10 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     assert!(String::from_utf8_lossy(&out.stderr).starts_with("error: no/such/dir/problem.json:"));
     let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "Z", "--out", out_arg]);
     assert_eq!(out.status.code(), Some(2));
+    // G joins A from its own images, so S makes no attempt for it: the run says so.
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "A", "--out", out_arg]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--target A: G joined that apple"), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

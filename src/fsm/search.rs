@@ -39,7 +39,6 @@ pub(super) fn plugin(app: &mut App) {
     app.init_state::<SearchState>()
         .init_resource::<SearchArm>()
         .init_resource::<SearchSwept>()
-        .init_resource::<HpircFocus>()
         .add_systems(Startup, seed_search.after(crate::sim::SpawnSystems::Arms))
         .add_systems(FixedUpdate, search_step.in_set(SimSystems::Search));
 }
@@ -104,14 +103,6 @@ pub struct ProblemRecord {
     pub hand_rotation: [[f64; 3]; 3],
     pub hand_balls: Vec<([f64; 3], f64)>,
 }
-
-/// An apple the user asked S to take first (`pomona hpirc --target`), by where it is: S takes
-/// the unconnected apple nearest it, within [`FOCUS_RADIUS_M`], and no other.
-#[derive(Resource, Clone, Copy, Debug, Default)]
-pub struct HpircFocus(pub Option<DVec3>);
-
-/// How near an apple node must be to the focus to be taken for it, metres.
-const FOCUS_RADIUS_M: f64 = 0.1;
 
 /// What HPIRC did for one blue apple.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -229,15 +220,7 @@ fn watch(world: &mut World) {
     if world.resource::<SimSettings>().strategy != Strategy::Hpirc {
         return;
     }
-    let candidates = unconnected_apples(world);
-    let target = match world.resource::<HpircFocus>().0 {
-        None => candidates.first().copied(),
-        Some(focus) => {
-            let graph = world.resource::<Graph>();
-            candidates.into_iter().filter(|&n| graph.node(n).position.distance(focus) < FOCUS_RADIUS_M).min_by(|&a, &b| graph.node(a).position.distance(focus).total_cmp(&graph.node(b).position.distance(focus)))
-        }
-    };
-    let Some(target) = target else { return };
+    let Some(target) = unconnected_apples(world).first().copied() else { return };
     let mut s = world.resource_mut::<SearchArm>();
     s.target = Some(target);
     s.search = Search::default();
