@@ -85,9 +85,26 @@ pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection)
 const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
 
 /// The pixels of `shot` that are detection `d`'s own apple, which do not block its grasp
-/// ([`own_pixels`](crate::planning::free_space::own_pixels)).
+/// ([`own_pixels`](crate::planning::free_space::own_pixels)); its face may read nearer than
+/// its front by the depth noise of the sensor model every frame is rendered with.
 pub(super) fn own_surface(shot: &Capture, d: &Detection) -> Vec<u32> {
-    crate::planning::free_space::own_pixels(&depth_view(shot), d.center, d.radius, OWN_SURFACE_TOLERANCE_M, &d.blob)
+    let view = depth_view(shot);
+    let z = view.camera_from_world.transform_point3(d.center).z;
+    let blob_tolerance = OWN_SURFACE_TOLERANCE_M + OWN_FACE_NOISE_SIGMAS * crate::sensing::camera::Noise::default().depth_sigma(z);
+    crate::planning::free_space::own_pixels(&view, d.center, d.radius, OWN_SURFACE_TOLERANCE_M, blob_tolerance, &d.blob)
+}
+
+/// How many of the depth noise's σ at the apple's depth its own face may read in front of it:
+/// the nearest of a window's hundred or so pixels lies about 2.5 σ in front.
+const OWN_FACE_NOISE_SIGMAS: f64 = 3.0;
+
+/// [`own_surface`] as a mask over `shot`'s pixels, for a [`DepthView`]'s `ignore`.
+pub(super) fn own_surface_mask(shot: &Capture, d: &Detection) -> Vec<bool> {
+    let mut mask = vec![false; shot.frame.depth.len()];
+    for i in own_surface(shot, d) {
+        mask[i as usize] = true;
+    }
+    mask
 }
 
 /// `shot` as a depth view, nothing ignored.

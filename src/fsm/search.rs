@@ -295,7 +295,14 @@ fn arrived(world: &mut World, target: NodeIndex) {
     let (center, radius) = apple(world, target);
     let c = c_roots(world);
     let view = depth_view(&shot);
-    let apple_seen = sees_apple(&view, center, radius);
+    // The apple is seen when this frame detects it and shows its near side with nothing in
+    // front, its own face aside ([`own_surface`](super::look::own_surface)). Tested against the
+    // graph's estimate and every pixel, its face, read nearer by depth noise and the estimate's
+    // error, hid it from S in most of its looks.
+    let apple_seen = nearest_detection(&shot, center, radius).is_some_and(|d| {
+        let own = super::look::own_surface_mask(&shot, d);
+        sees_apple(&DepthView { ignore: Some(&own), ..view }, d.center, d.radius)
+    });
     let nodes_seen = c.iter().filter(|r| sees(&view, r.position)).count();
     let accepted = apple_seen && nodes_seen >= m;
     log(world, Event::HpircLook { node: target.index(), apple_seen, nodes_seen, accepted });
@@ -660,10 +667,7 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
     let (center, radius) = (seen.center, seen.radius);
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let plain = depth_view(shot);
-    let mut ignore = vec![false; shot.frame.depth.len()];
-    for i in super::look::own_surface(shot, seen) {
-        ignore[i as usize] = true;
-    }
+    let ignore = super::look::own_surface_mask(shot, seen);
     let target_view = DepthView { ignore: Some(&ignore), ..plain };
     let pregrasp_free = |rotation, pregrasp| InImage { view: plain, shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation, step }.free(pregrasp);
     let grasp_seen_free = |hand: &Hand, rotation, pregrasp| grasp_free(&target_view, step, center, pregrasp, rotation, hand).is_ok();

@@ -138,11 +138,12 @@ pub fn pixels_within(view: &DepthView, center: DVec3, radius: f64) -> Vec<u32> {
 
 /// The pixels of a detected apple (centre, radius, and its colour `blob`) that do not block
 /// its own grasp: those whose point lies within its sphere grown by `tolerance` (the rim colour
-/// segmentation leaves out), and the blob's pixels no nearer than the sphere's front. A blob may
-/// hold another apple touching this one in the image; where that apple hangs in front, it
+/// segmentation leaves out), and the blob's pixels no nearer than the sphere's front, less
+/// `blob_tolerance` (depth noise scatters the apple's own face that far in front of it). A blob
+/// may hold another apple touching this one in the image; where that apple hangs in front, it
 /// hides the space round this one, and it blocks like anything else.
-pub fn own_pixels(view: &DepthView, center: DVec3, radius: f64, tolerance: f64, blob: &[u32]) -> Vec<u32> {
-    let front = view.camera_from_world.transform_point3(center).z - radius - tolerance;
+pub fn own_pixels(view: &DepthView, center: DVec3, radius: f64, tolerance: f64, blob_tolerance: f64, blob: &[u32]) -> Vec<u32> {
+    let front = view.camera_from_world.transform_point3(center).z - radius - blob_tolerance;
     let mut own = pixels_within(view, center, radius + tolerance);
     own.extend(blob.iter().copied().filter(|&i| view.depth[i as usize] as f64 >= front));
     own
@@ -210,9 +211,16 @@ mod tests {
         depth[nearer as usize] = 0.6;
         depth[farther as usize] = 1.2;
         let v = view(&depth);
-        let own = own_pixels(&v, DVec3::new(0.0, 0.0, 1.0), 0.05, 0.01, &[face, nearer, farther]);
+        let own = own_pixels(&v, DVec3::new(0.0, 0.0, 1.0), 0.05, 0.01, 0.01, &[face, nearer, farther]);
         assert!(own.contains(&face) && own.contains(&farther), "{own:?}");
         assert!(!own.contains(&nearer), "{own:?}");
+        // A noisy pixel of its own face, 3 cm in front of it, is its own within a 4 cm blob
+        // tolerance, and the apple in front still is not.
+        depth[face as usize] = 0.92;
+        let v = view(&depth);
+        assert!(!own_pixels(&v, DVec3::new(0.0, 0.0, 1.0), 0.05, 0.01, 0.01, &[face, nearer]).contains(&face));
+        let own = own_pixels(&v, DVec3::new(0.0, 0.0, 1.0), 0.05, 0.01, 0.04, &[face, nearer]);
+        assert!(own.contains(&face) && !own.contains(&nearer), "{own:?}");
     }
 
     #[test]

@@ -370,6 +370,13 @@ pub struct Noise {
     pub color_sigma: f32,
 }
 
+impl Noise {
+    /// The depth noise's σ at depth `z`, metres.
+    pub fn depth_sigma(&self, z: f64) -> f64 {
+        self.depth_sigma_per_m2 as f64 * z * z
+    }
+}
+
 impl Default for Noise {
     fn default() -> Self {
         Self { depth_sigma_per_m2: 0.01, edge_dropout: 0.5, grazing_cos: 0.15, color_sigma: 4.0 }
