@@ -204,11 +204,18 @@ fn bar_chart<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d((0..n - 1).into_segmented(), 0.0..top)?;
     let names: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+    // Scene names fit under their bars: the font shrinks (to 8 px at least) as names grow or
+    // bars narrow, at about 0.55 em a character.
+    let bar_width = ctx.plotting_area().dim_in_pixel().0 as f64 / n as f64;
+    let longest = names.iter().map(|s| s.chars().count()).max().unwrap_or(1).max(1) as f64;
+    let x_font = (0.95 * bar_width / (0.55 * longest)).clamp(8.0, 14.0);
     ctx.configure_mesh()
         .disable_x_mesh()
         .max_light_lines(1)
         .y_desc(y_desc)
         .label_style(("sans-serif", 14))
+        .x_label_style(("sans-serif", x_font))
+        .axis_desc_style(("sans-serif", 14))
         .x_labels(n as usize)
         .x_label_formatter(&|v| match v {
             SegmentValue::CenterOf(i) => names.get(*i as usize).cloned().unwrap_or_default(),
