@@ -296,9 +296,9 @@ fn arrived(world: &mut World, target: NodeIndex) {
     let c = c_roots(world);
     let view = depth_view(&shot);
     // The apple is seen when this frame detects it and shows its near side with nothing in
-    // front, its own face aside ([`own_surface`](super::look::own_surface)). Tested against the
-    // graph's estimate and every pixel, its face, read nearer by depth noise and the estimate's
-    // error, hid it from S in most of its looks.
+    // front, its own face aside ([`own_surface`](super::look::own_surface)). Tested at the
+    // graph's estimate with every pixel counting, the apple's own face (read nearer by depth
+    // noise and by the estimate's error) hid it in most of S's looks.
     let apple_seen = nearest_detection(&shot, center, radius).is_some_and(|d| {
         let own = super::look::own_surface_mask(&shot, d);
         sees_apple(&DepthView { ignore: Some(&own), ..view }, d.center, d.radius)
