@@ -57,7 +57,7 @@ const TARGET_RADIUS_M: f64 = 0.1;
 /// apple hanging at `target`, when given), then writes that attempt into `out`.
 pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, target: Option<DVec3>, out: &Path) -> Result<Exported, ExportError> {
     let mut app = headless_app(scene, RunOptions { strategy: Some(Strategy::Hpirc), ..options });
-    let is_wanted = |world: &World, node: usize| target.is_none_or(|p| world.resource::<Graph>().node(NodeIndex::new(node)).position.distance(p) < TARGET_RADIUS_M);
+    let is_wanted = |world: &World, node: usize| target.is_none_or(|p| node_at(world.resource::<Graph>(), p) == Some(NodeIndex::new(node)));
     // One tick at a time: S's views of an attempt are there until it takes its next apple, a
     // few ticks on.
     let mut checked = 0;
@@ -107,16 +107,23 @@ pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, target: Option
     Ok(Exported { node: attempt.node, found: attempt.found, views: names.len() })
 }
 
+/// The apple node nearest `target`, within [`TARGET_RADIUS_M`]: the one the user named. (Not
+/// the graph's `find_apple`: its gate of 1.5 radii is for tracking from frame to frame, and at
+/// the episode's end it no longer finds the lab's A, picked, at where A hung.)
+fn node_at(graph: &Graph, target: DVec3) -> Option<NodeIndex> {
+    let distance = |n: &crate::graph::Node| n.position.distance(target);
+    graph.nodes().filter(|(_, n)| n.apple.is_some() && distance(n) < TARGET_RADIUS_M).min_by(|a, b| distance(a.1).total_cmp(&distance(b.1))).map(|(n, _)| n)
+}
+
 /// Why S made no attempt for the apple at `target` in a whole episode.
 fn never_attempted(world: &World, target: DVec3) -> String {
     let graph = world.resource::<Graph>();
-    let node = graph.nodes().filter(|(_, n)| n.apple.is_some() && n.position.distance(target) < TARGET_RADIUS_M).min_by(|a, b| a.1.position.distance(target).total_cmp(&b.1.position.distance(target)));
-    match node {
+    match node_at(graph, target) {
         None => "no camera detected that apple in the episode, so S never searched for it".into(),
-        Some((n, node)) if node.apple.as_ref().is_some_and(|r| r.certified) => {
+        Some(n) if graph.node(n).apple.as_ref().is_some_and(|r| r.certified) => {
             format!("G joined that apple (node {}) to C from its own images, so S never searched for it", n.index())
         }
-        Some((n, _)) => format!("the episode ended before S searched for that apple (node {})", n.index()),
+        Some(n) => format!("the episode ended before S searched for that apple (node {})", n.index()),
     }
 }
 
