@@ -226,6 +226,7 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
             }),
         }
     }
+    let time_limit = (world.resource::<crate::sim::EpisodeStatus>().outcome == Some(crate::metrics::Outcome::TimeLimit)).then(|| world.resource::<crate::sim::SimSettings>().max_sim_time_s);
     let fates = (0..scene.geometry.apples.len())
         .map(|i| {
             let nodes = matched[i].clone();
@@ -240,7 +241,7 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
                 }
                 AppleWhere::OnTree => {
                     let missed_by: Vec<f64> = misses.iter().filter(|m| m.1 == i).map(|m| m.2).collect();
-                    node_fate(graph, &nodes, &in_c, &missed_by)
+                    node_fate(graph, &nodes, &in_c, &missed_by, time_limit)
                 }
             };
             let hpirc_stage = if fate == Fate::HpircFailed { hpirc_stage(graph, &nodes) } else { None };
@@ -252,7 +253,8 @@ pub fn apple_fates(world: &mut World) -> (Vec<AppleFate>, Vec<NodeReport>) {
 
 /// The fate of an apple still on the tree, from what the planner made of its nodes; `missed_by`
 /// holds how far off each grasp that missed it was.
-fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::collections::BTreeSet<NodeIndex>, missed_by: &[f64]) -> (Fate, String) {
+/// `time_limit`: the episode's limit, if it ended there.
+fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::collections::BTreeSet<NodeIndex>, missed_by: &[f64], time_limit: Option<f64>) -> (Fate, String) {
     if nodes.is_empty() {
         return (Fate::NotAttempted, "never detected in G's space".to_owned());
     }
@@ -276,7 +278,10 @@ fn node_fate(graph: &crate::graph::HarvestGraph, nodes: &[usize], in_c: &std::co
         return (Fate::NotAttempted, "not in C: seen only by S, and not joined to C".to_owned());
     }
     if records.iter().any(|(n, _)| in_c.contains(n)) {
-        return (Fate::NotAttempted, "in C, not reached before the episode ended".to_owned());
+        return match time_limit {
+            Some(limit) => (Fate::OutOfTime, format!("in C, not reached before the episode's time limit, {limit:.0} s")),
+            None => (Fate::NotAttempted, "in C, not reached before the episode ended".to_owned()),
+        };
     }
     match records.iter().find_map(|(_, r)| r.blocked.as_ref()) {
         Some(NodeOutcome::Unreachable { reason }) => (Fate::Unreachable, reason.clone()),

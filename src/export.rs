@@ -16,7 +16,7 @@ use serde_json::json;
 use crate::app::{headless_app, step_ticks};
 use crate::fsm::SearchArm;
 use crate::planning::free_space::DepthView;
-use crate::planning::hpirc::{DrawnNode, GraspShell, HandBalls, InImage, TreesView, Volume, solve_view};
+use crate::planning::hpirc::{DrawnNode, GraspShell, HandBalls, HandRotation, InImage, TreesView, Volume, solve_view};
 use crate::planning::rrt::Params;
 use crate::scene::LoadedScene;
 use crate::sensing::camera::Intrinsics;
@@ -146,6 +146,9 @@ struct Problem {
     grasp_shell: GraspShell,
     iterations_per_view: usize,
     hand_rotation: [[f64; 3]; 3],
+    /// Absent where the hand keeps `hand_rotation` all along (exports before the wrist turned).
+    #[serde(default)]
+    hand_rotation_far: Option<[[f64; 3]; 3]>,
     hand_balls: Vec<([f64; 3], f64)>,
     views: Vec<String>,
 }
@@ -205,6 +208,10 @@ pub fn replan(dir: &Path, view: usize, seeds: std::ops::Range<u64>) -> Result<Re
     let view_data = DepthView { depth: &depth, intrinsics, camera_from_world: world_from_camera.inverse(), min_range: problem.min_range_m, max_range: problem.max_range_m, ignore: None, nearest: None };
     let hand = HandBalls { balls: problem.hand_balls.iter().map(|(c, r)| (DVec3::from_array(*c), *r)).collect() };
     let rotation = DMat3::from_cols_array_2d(&problem.hand_rotation).transpose();
+    let rotation = match problem.hand_rotation_far {
+        Some(far) => HandRotation { goal: rotation, pregrasp: DVec3::from_array(goal), far: DMat3::from_cols_array_2d(&far).transpose() },
+        None => HandRotation::fixed(rotation),
+    };
     let space = InImage { view: view_data, shell: problem.grasp_shell, volume, hand: &hand, rotation, step: problem.check_step_m };
     let starts: Vec<DVec3> = problem.starts.iter().map(|s| DVec3::from_array(*s)).collect();
     let params = Params { epsilon: problem.epsilon_m, max_iterations: problem.iterations_per_view };

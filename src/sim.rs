@@ -78,7 +78,7 @@ impl SimSettings {
             seed: options.seed.unwrap_or(sim.seed),
             strategy: options.strategy.unwrap_or(Strategy::Hpirc),
             timestep_s: sim.timestep_s,
-            max_sim_time_s: options.max_sim_time_s.unwrap_or(sim.max_sim_time_s),
+            max_sim_time_s: options.max_sim_time_s.unwrap_or_else(|| sim.time_limit_s(scene.geometry.apples.len())),
         }
     }
 
@@ -286,9 +286,11 @@ pub enum Event {
     HandBranch { branch: usize, turn: [f32; 4] },
     /// The search arm's state machine changed state.
     SearchState { from: String, to: String },
-    /// HPIRC grew its trees for the apple node in one view of S (numbered from 0 for that apple):
-    /// `found`, or why not; the nodes the view added to both trees, and the path found.
-    HpircView { node: usize, view: usize, iterations: usize, result: String, trees: crate::planning::hpirc::TreeGrowth },
+    /// HPIRC grew its trees for the apple node in one view of S (growths numbered from 0 for
+    /// that apple; a view that gives up a goal G cannot follow grows the next goal too): for
+    /// the attempt's `goal`-th goal (from 1; none without a goal), `found`, or why not; the
+    /// nodes the growth added to both trees, and the path found.
+    HpircView { node: usize, view: usize, goal: Option<usize>, iterations: usize, result: String, trees: crate::planning::hpirc::TreeGrowth },
     /// S drew poses to look at the apple node from (Algorithm 4): how many, how many would see
     /// it, how many S may take, and why the others were refused.
     HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<crate::fsm::PoseRefused, usize> },

@@ -170,9 +170,10 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     let dir = std::env::temp_dir().join(format!("pomona-hpirc-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out_arg = dir.to_str().unwrap();
-    // C hangs behind D in S's view: S joins D first, G picks it, and then S joins C; the export
-    // runs the whole episode to C's attempt (README, "HPIRC").
-    let out = pomona(&["hpirc", "scenes/lab.ron", "--target", "C", "--out", out_arg]);
+    // At the lab's own seed G certifies all four apples itself, from every open side; at seed 7
+    // its images show no way to D, and S joins D; the export runs the whole episode to D's
+    // attempt (README, "HPIRC").
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--seed", "7", "--target", "D", "--out", out_arg]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let problem: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("problem.json")).unwrap()).unwrap();
     for key in ["version", "starts", "goal", "bounds_h", "epsilon_m", "clearance_m", "check_step_m", "min_range_m", "max_range_m", "grasp_shell", "iterations_per_view", "views"] {

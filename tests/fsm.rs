@@ -35,8 +35,10 @@ fn has_transition(history: &[HarvestState], from: HarvestState, to: HarvestState
 }
 
 #[test]
-fn lab_grasp_only_picks_a_and_b_and_leaves_c_and_d_outside_c() {
-    let mut app = headless_app(common::scene("scenes/lab.ron"), grasp_only());
+fn lab_grasp_only_picks_what_g_certifies_and_leaves_d_outside_c_where_its_images_show_no_way() {
+    // At seed 8 G certifies A, B and C from its own images (C from a vantage look under the
+    // curtain) but no image of its shows a way to D (at the lab's own seed it certifies all four).
+    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions { seed: Some(8), ..grasp_only() });
     let history = run_to_end(&mut app);
     for (from, to) in [
         (Initialize, SimpleScan),
@@ -53,30 +55,16 @@ fn lab_grasp_only_picks_a_and_b_and_leaves_c_and_d_outside_c() {
     assert_eq!(app.world().resource::<EpisodeStatus>().outcome, Some(Outcome::ApplesOutsideC));
     let mut picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
     picked.sort();
-    assert_eq!(picked, vec![0, 1], "A and B rest in the bin");
-    // C and D are left with nodes outside C: G glimpses them under the curtain, but its own
-    // images never show a way in.
+    assert_eq!(picked, vec![0, 1, 2], "A, B and C rest in the bin");
+    // D is left with a node outside C: G sees it, but its images never show a way in.
     let graph = app.world().resource::<pomona::sim::Graph>();
     let start = app.world().resource::<Harvester>().grasp_node.unwrap();
     let c = graph.connected_subgraph(start);
     let scene = common::scene("scenes/lab.ron");
-    for (label, apple) in [("C", &scene.geometry.apples[2]), ("D", &scene.geometry.apples[3])] {
-        let node = graph.find_apple(apple.position, apple.radius).unwrap_or_else(|| panic!("{label} has no node"));
-        assert!(graph.is_pending(node) && !c.contains(&node), "{label}: {:?}", graph.node(node));
-        assert!(!graph.node(node).apple.as_ref().unwrap().certified, "{label} never had a certified approach");
-    }
-}
-
-#[test]
-fn paper_sim_grasp_only_picks_a_and_b() {
-    // B hangs behind the curtain's lower edge: G glimpses it below, and its own image certifies a
-    // way in from there.
-    let report = run_episode(common::scene("scenes/paper_sim.ron"), grasp_only(), |_| {});
-    assert_eq!(report.outcome, Outcome::Harvested);
-    let picked: Vec<bool> = report.apples.iter().map(|a| a.picked).collect();
-    assert_eq!(picked, vec![true, true]);
-    assert!(report.path_length_m.unwrap() > 0.5);
-    assert!(report.cycle_time_s.unwrap() > 0.0);
+    let d = &scene.geometry.apples[3];
+    let node = graph.find_apple(d.position, d.radius).expect("D has a node");
+    assert!(graph.is_pending(node) && !c.contains(&node), "D: {:?}", graph.node(node));
+    assert!(!graph.node(node).apple.as_ref().unwrap().certified, "D never had a certified approach");
 }
 
 #[test]
@@ -91,8 +79,9 @@ fn an_apple_missing_where_expected_turns_green_and_the_machine_continues() {
     world.despawn(a);
     let history = run_to_end(&mut app);
     assert!(has_transition(&history, ReachGrab, Continue), "{history:?}");
-    let picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
-    assert_eq!(picked, vec![1], "B is still picked");
+    let mut picked: Vec<usize> = app.world().resource::<pomona::world::Harvest>().picked.iter().map(|p| p.0).collect();
+    picked.sort();
+    assert_eq!(picked, vec![1, 2, 3], "B, C and D are still picked");
 }
 
 #[test]
@@ -127,11 +116,10 @@ fn two_runs_with_the_same_seed_report_the_same() {
 
 #[test]
 fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
-    // The lab's C and D are joined to C by HPIRC, from S's images; paper_sim's B G reaches itself.
-    // Each at its scene's own seed (the shipped demos'): not every seed gets all four of the
-    // lab's apples (README, "HPIRC").
-    for (path, joined) in [("scenes/lab.ron", 2), ("scenes/paper_sim.ron", 0)] {
-        let report = run_episode(common::scene(path), RunOptions::default(), |_| {});
+    // At the lab's own seed G certifies all four apples itself; at seed 7 HPIRC joins D from
+    // S's images; paper_sim's B G reaches itself (README, "HPIRC").
+    for (path, seed, joined) in [("scenes/lab.ron", None, 0), ("scenes/lab.ron", Some(7), 1), ("scenes/paper_sim.ron", None, 0)] {
+        let report = run_episode(common::scene(path), RunOptions { seed, ..Default::default() }, |_| {});
         assert_eq!(report.strategy, "hpirc");
         assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
         assert_eq!(report.outcome, Outcome::Harvested, "{path}");
@@ -149,11 +137,11 @@ fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
 
 #[test]
 fn hpirc_g_frames_joins_an_apple_whose_grasp_g_saw_free_and_says_so_in_its_certificate() {
-    // Orchard tree 12 (at seed 12, as the bench runs it): the paper's HPIRC, on S's image alone,
+    // Orchard tree 0 (at seed 0, as the bench runs it): the paper's HPIRC, on S's image alone,
     // joins nothing there; with G's kept frames as further evidence for the grasp into the apple
-    // it joins one, and G picks it without touching wood.
-    let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(12).unwrap());
-    let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(12), strategy: Some(strategy), ..Default::default() }, false, |_| {});
+    // it joins two, and G picks them without touching wood.
+    let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(0).unwrap());
+    let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(0), strategy: Some(strategy), ..Default::default() }, false, |_| {});
     let vouched_by_g = |run: &pomona::app::EpisodeRun| {
         run.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Edge { kind: "visibility", provenance, .. } if provenance.contains("with G's frames"))).count()
     };

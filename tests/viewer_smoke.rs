@@ -79,12 +79,13 @@ fn path_magenta(pixels: &[[u8; 3]]) -> usize {
 
 #[test]
 fn mid_harvest_the_viewer_draws_the_path_hpirc_found_and_the_control_panel() {
-    // The lab (seed 1): S's trees join the first hidden apple at t = 39.2 s; at 45 s they and the
-    // path are drawn.
+    // The lab at seed 7 (at its own seed G certifies all four apples itself): S's trees join D,
+    // which G's images show no way to, at t = 39.5 s; at 45 s they and the path are drawn.
     let size = (960, 600);
-    let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--quality", "low"], size);
-    let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--quality", "low", "--from", "45"], size);
-    assert!(path_magenta(&middle) > 60 + path_magenta(&start), "magenta: {} at the start, {} at 45 s", path_magenta(&start), path_magenta(&middle));
+    let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--seed", "7", "--quality", "low"], size);
+    let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--seed", "7", "--quality", "low", "--from", "45"], size);
+    // D's path is short (a few way-points, a quarter of a metre near G's hand): some tens of pixels.
+    assert!(path_magenta(&middle) > 30 + path_magenta(&start), "magenta: {} at the start, {} at 45 s", path_magenta(&start), path_magenta(&middle));
     // The control panel: egui's dark window, bottom left.
     let dark = |pixels: &[[u8; 3]]| pixels.iter().enumerate().filter(|(i, p)| i % 960 < 250 && i / 960 > 300 && p.iter().all(|&c| c < 40)).count();
     assert!(dark(&middle) > 10_000, "no control panel: {} dark pixels", dark(&middle));

@@ -223,6 +223,7 @@ fn whereabouts_colour(w: Whereabouts) -> RGBColor {
         (Fate::KnockedOff, _) => RGBColor(170, 60, 150),
         (Fate::DroppedOutsideBin, _) => RGBColor(200, 120, 190),
         (Fate::MovedByHand, _) => RGBColor(120, 120, 120),
+        (Fate::OutOfTime, _) => RGBColor(230, 60, 60),
         (Fate::NotAttempted, _) => RGBColor(190, 190, 190),
     }
 }

@@ -16,12 +16,12 @@ use glam::{DAffine3, DVec3};
 use petgraph::graph::NodeIndex;
 use rand_chacha::ChaCha8Rng;
 
-use super::search::{Attempt, arm_facts, c_roots, goal_for, join_path, path_joints, sampling_volume, thread_cpu_seconds};
+use super::search::{Attempt, arm_facts, c_roots, goals_for, join_path, path_joints, roots_g_can_turn_at, sampling_volume, thread_cpu_seconds};
 use super::{Harvester, log, tick};
 use crate::graph::{Certificate, NodeOutcome};
 use crate::planning::free_space::segment_points;
-use crate::planning::hpirc::{BallFree, Search, TcpSpace, Volume};
-use crate::planning::oracle::{TrueColliders, segment_free};
+use crate::planning::hpirc::{BallFree, HandRotation, Search, TcpSpace, Volume};
+use crate::planning::oracle::TrueColliders;
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::robot::kinematics::link_balls;
@@ -150,31 +150,54 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
         }
     };
     let space = |view, rotation, volume| TcpSpace { view, shell, volume, hand, rotation, step };
-    let goal = goal_for(
+    let goals = goals_for(
         world,
         (center, radius),
         shell,
         "free of the true colliders",
-        |rotation, p| space(everything, rotation, Volume::EVERYWHERE).hand_free(p),
+        |rotation, p| space(everything, HandRotation::fixed(rotation), Volume::EVERYWHERE).hand_free(p),
         |profile, rotation, pregrasp| segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| but_the_apple.ball_free(c, r))),
+        spec.hpirc.goals as usize,
+        &[],
     );
     let roots = c_roots(world);
     let params = Params { epsilon: spec.hpirc.epsilon_m, max_iterations: (spec.hpirc.k * spec.hpirc.j) as usize };
-    let mut search = Search::default();
     let stream = world.resource::<SimRng>().stream("oracle");
     let mut rng = world.resource_mut::<OracleRun>().rng.take().unwrap_or(stream);
-    let found = goal.and_then(|goal| {
-        let volume = sampling_volume(&spec, &roots, goal.pregrasp).ok_or("C has no node with joints")?;
-        let found = search.grow_in(&space(everything, goal.rotation, volume), Some(goal), &roots, params, &mut rng).map_err(|e| format!("{e:?}"))?;
-        debug_assert!(found.waypoints.windows(2).all(|w| segment_free(&space(everything, goal.rotation, volume), w[0].0, w[1].0)));
-        let joints = path_joints(world, &found, center, goal.rotation, arm_free).map_err(|e| format!("G cannot follow the path: {e}"))?;
-        Ok((found, joints, goal.rotation))
+    // Goals in turn, each with the whole budget, until one gives a path G can follow; each
+    // goal's failure is kept for the reason.
+    let mut tried = Vec::new();
+    let mut iterations = 0;
+    let found = goals.and_then(|goals| {
+        let volume = sampling_volume(&spec, &roots, goals[0].pregrasp).ok_or("C has no node with joints")?;
+        for goal in goals {
+            let mut search = Search::default();
+            let turning = HandRotation::to_goal(&goal, shell.center);
+            let roots = roots_g_can_turn_at(world, roots.clone(), &turning);
+            let attempt = search
+                .grow_in(&space(everything, turning, volume), Some(goal), &roots, params, &mut rng)
+                .map_err(|e| format!("{e:?}"))
+                .and_then(|found| {
+                    debug_assert!(found.waypoints.windows(2).all(|w| space(everything, turning, volume).hand_free_along(w[0].0, w[1].0)));
+                    let joints = path_joints(world, &found, center, &turning, arm_free).map_err(|e| format!("G cannot follow the path: {e}"))?;
+                    Ok((found, joints, turning))
+                });
+            iterations += search.iterations;
+            match attempt {
+                Ok(found) => return Ok(found),
+                Err(why) => tried.push(why),
+            }
+        }
+        Err(match tried.as_slice() {
+            [only] => only.clone(),
+            all => format!("{} goals tried: {}", all.len(), all.iter().enumerate().map(|(i, why)| format!("{}. {why}", i + 1)).collect::<Vec<_>>().join("; ")),
+        })
     });
     world.resource_mut::<OracleRun>().rng = Some(rng);
     let ok = match found {
         Ok((found, joints, rotation)) => {
             let certificate = Certificate { camera: ORACLE_EVIDENCE.to_owned(), frame: 0, tick: tick(world), world_from_camera: DAffine3::IDENTITY, also_grasp_frames: Vec::new() };
-            join_path(world, node, &found, &joints, rotation, |_| certificate.clone(), &[], "oracle");
+            join_path(world, node, &found, &joints, &rotation, |_| certificate.clone(), &[], "oracle");
             true
         }
         Err(why) => {
@@ -186,7 +209,7 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
             false
         }
     };
-    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, iterations: search.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
+    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, goals: tried.len() + ok as usize, iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
     log(world, Event::Oracle { attempt: attempt.clone() });
     world.resource_mut::<OracleRun>().attempts.push(attempt);
     ok

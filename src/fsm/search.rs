@@ -26,7 +26,7 @@ use crate::graph::{Certificate, Corridor, HpircStage, NodeKind, NodeOutcome, Pro
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free_in, track};
 use crate::planning::free_space::DepthView;
-use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
@@ -97,10 +97,14 @@ pub struct ProblemRecord {
     pub max_range_m: f64,
     pub grasp_shell: GraspShell,
     pub iterations_per_view: usize,
-    /// The hand's orientation along the path (rows of the world rotation matrix) and its balls
+    /// The hand's orientation at the goal (rows of the world rotation matrix) and its balls
     /// (centre in the TCP frame, radius): a state q is free when every ball, placed at q with
-    /// that rotation, passes CHECK_VISIBLE.
+    /// the hand's rotation there, passes CHECK_VISIBLE.
     pub hand_rotation: [[f64; 3]; 3],
+    /// Where the wrist turns on the way ([`HandRotation`]): the rotation (rows) the hand tilts
+    /// to far from the goal. Absent: `hand_rotation` all along.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_rotation_far: Option<[[f64; 3]; 3]>,
     pub hand_balls: Vec<([f64; 3], f64)>,
 }
 
@@ -112,6 +116,8 @@ pub struct Attempt {
     /// Views grown in (poses where RRT-Connect ran) and poses looked from.
     pub views: usize,
     pub looks: usize,
+    /// Goals (τb's roots) whose trees were grown, in turn.
+    pub goals: usize,
     pub iterations: usize,
     /// Computation, milliseconds of this thread's CPU time (reported, never decided on).
     pub planning_time_ms: f64,
@@ -146,6 +152,11 @@ pub struct SearchArm {
     /// G's frames that vouched for part of the target's grasp, where S's image did not
     /// (`hpirc-g-frames`).
     goal_frames: Vec<u64>,
+    /// Goals for the target taken up so far, the one being grown included; the rotations of
+    /// those given up; views the current goal's trees have grown in.
+    goals_taken: usize,
+    given_up_goals: Vec<DMat3>,
+    goal_views: u32,
     /// One entry per apple HPIRC was run for, in order.
     pub attempts: Vec<Attempt>,
     /// The trees of the apple S last grew them for, as its views' `hpirc_view` events record
@@ -237,6 +248,9 @@ fn watch(world: &mut World) {
     s.found_any = false;
     s.stage = HpircStage::NoPose;
     s.goal_frames.clear();
+    s.goals_taken = 0;
+    s.given_up_goals.clear();
+    s.goal_views = 0;
     s.cpu_s = 0.0;
     s.views.clear();
     s.problem = None;
@@ -582,23 +596,81 @@ fn segment_distance(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> f64 {
     (a0 + d1 * s).distance(b0 + d2 * t)
 }
 
-/// GROW: K iterations in S's current image, on the trees kept from this apple's earlier views.
+/// GROW: K iterations in S's current image, on the trees kept from this apple's earlier views,
+/// for the goal kept from them or, where there is none, the best goal this image shows that was
+/// not given up. Goals in turn: a goal G cannot follow the path of is given up and the next
+/// is grown at once, in the same image; a goal whose trees have not met in
+/// `hpirc.views_per_goal` views is given up for the next view; `hpirc.goals` goals at most.
 fn grow_here(world: &mut World) {
     let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
     let Some(shot) = world.resource::<SearchArm>().shot.clone() else { return set(world, SearchState::Position) };
+    let hpirc = world.resource::<CurrentScene>().0.spec.hpirc.clone();
+    loop {
+        match grow_once(world, target, &shot) {
+            Grown::Found(found, joints) => {
+                world.resource_mut::<SearchArm>().found = Some((found, joints));
+                return set(world, SearchState::Commit);
+            }
+            Grown::NotFollowed => {
+                let mut s = world.resource_mut::<SearchArm>();
+                let given_up = s.search.goal.expect("a path ends at the goal").rotation;
+                s.given_up_goals.push(given_up);
+                s.search.drop_goal();
+                if s.goals_taken >= hpirc.goals as usize {
+                    break;
+                }
+            }
+            Grown::NotMet => {
+                let mut s = world.resource_mut::<SearchArm>();
+                s.goal_views += 1;
+                if s.goal_views >= hpirc.views_per_goal {
+                    let given_up = s.search.goal.expect("trees grew to a goal").rotation;
+                    s.given_up_goals.push(given_up);
+                    s.search.drop_goal();
+                }
+                break;
+            }
+            Grown::NoGoal => break,
+        }
+    }
+    set(world, SearchState::Position)
+}
+
+/// What one growth in a view came to.
+enum Grown {
+    /// A path G can follow, with G's joints at its way-points.
+    Found(Found, Vec<Vec<f64>>),
+    /// The trees met, and G cannot follow the path.
+    NotFollowed,
+    /// The trees did not meet.
+    NotMet,
+    /// No goal: none kept, none free in this view, or the budget of goals spent.
+    NoGoal,
+}
+
+/// K iterations in S's image `shot` for the kept goal, or for the best new one it shows; logged
+/// as one `hpirc_view` event (with the goal's number in the attempt) and kept for the export.
+fn grow_once(world: &mut World, target: NodeIndex, shot: &Capture) -> Grown {
     let started = thread_cpu_seconds();
     let scene = world.resource::<CurrentScene>().0.clone();
     let (center, radius) = apple(world, target);
     let ArmFacts { grasp_shell: shell, grasp_hand: hand_balls, .. } = arm_facts(world);
     let roots = c_roots(world);
     let known_goal = world.resource::<SearchArm>().search.goal;
-    let seen = nearest_detection(&shot, center, radius);
+    let seen = nearest_detection(shot, center, radius);
+    let goals_left = world.resource::<SearchArm>().goals_taken < scene.spec.hpirc.goals as usize;
     let chosen = match (known_goal, seen) {
         (Some(g), _) => Ok(g),
-        (None, Some(d)) => choose_goal(world, &shot, d, shell, &hand_balls),
+        (None, _) if !goals_left => Err(format!("all {} goals of the budget were given up", scene.spec.hpirc.goals)),
+        (None, Some(d)) => choose_goal(world, shot, d, shell, &hand_balls),
         (None, None) => Err("the apple is not detected in this view".to_owned()),
     };
     let goal = chosen.as_ref().ok().copied();
+    let turning = goal.map(|g| HandRotation::to_goal(&g, shell.center));
+    let roots = match &turning {
+        Some(t) => roots_g_can_turn_at(world, roots, t),
+        None => roots,
+    };
     let step = scene.spec.planning.check_step_m;
     let volume = sampling_volume(&scene.spec, &roots, goal.map_or(center, |g| g.pregrasp));
     let params = Params { epsilon: scene.spec.hpirc.epsilon_m, max_iterations: scene.spec.hpirc.k as usize };
@@ -606,10 +678,14 @@ fn grow_here(world: &mut World) {
     let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
     let result = match volume {
         Some(volume) => {
-            let space = InImage { view: depth_view(&shot), shell, volume, hand: &hand_balls, rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation), step };
+            let space = InImage { view: depth_view(shot), shell, volume, hand: &hand_balls, rotation: turning.unwrap_or(HandRotation::fixed(DMat3::IDENTITY)), step };
             let mut s = world.resource_mut::<SearchArm>();
             let before = s.search.sizes();
             let result = s.search.grow_in(&space, goal, &roots, params, &mut rng);
+            if known_goal.is_none() && s.search.goal.is_some() {
+                s.goals_taken += 1;
+                s.goal_views = 0;
+            }
             (result.clone(), s.search.growth(before, result.as_ref().ok()))
         }
         None => (Err(NoPath::NoRoot), TreeGrowth::default()),
@@ -622,7 +698,7 @@ fn grow_here(world: &mut World) {
     let iterations = world.resource::<SearchArm>().search.iterations;
     {
         let mut s = world.resource_mut::<SearchArm>();
-        // Views are numbered as the search counts them: a view's certificate is at its index.
+        // Growths are numbered as the search counts them: a growth's certificate is at its index.
         s.certificates.resize(view_index, certificate.clone());
         s.certificates.push(certificate);
         s.candidates.clear();
@@ -636,15 +712,16 @@ fn grow_here(world: &mut World) {
         let mut s = world.resource_mut::<SearchArm>();
         s.stage = s.stage.max(reached);
     }
-    let rotation = world.resource::<SearchArm>().search.goal.map(|g| g.rotation);
-    let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center, rotation.expect("a path ends at the goal"), |_, _| Ok(())).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
+    let met = result.is_ok();
+    let result = result.map_err(|e| format!("{e:?}")).and_then(|found| path_joints(world, &found, center, &turning.expect("a path ends at the goal"), |_, _| Ok(())).map(|joints| (found, joints)).map_err(|e| format!("G cannot follow the path: {e}")));
     world.resource_mut::<SearchArm>().cpu_s += thread_cpu_seconds() - started;
     let outcome = match (&result, &chosen) {
         (Ok(_), _) => "found".to_owned(),
         (Err(_), Err(why)) => format!("NoGoal: no approach free ({why})"),
         (Err(e), Ok(_)) => e.clone(),
     };
-    log(world, Event::HpircView { node: target.index(), view: view_index, iterations, result: outcome.clone(), trees: growth });
+    let goal_number = world.resource::<SearchArm>().search.goal.map(|_| world.resource::<SearchArm>().goals_taken);
+    log(world, Event::HpircView { node: target.index(), view: view_index, goal: goal_number, iterations, result: outcome.clone(), trees: growth });
     let joints = arm(world, ArmRole::Search).q.clone();
     let scene_camera = &scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms").camera;
     let problem = ProblemRecord {
@@ -659,20 +736,20 @@ fn grow_here(world: &mut World) {
         grasp_shell: shell,
         iterations_per_view: params.max_iterations,
         hand_rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation).transpose().to_cols_array_2d(),
+        hand_rotation_far: turning.filter(|t| t.far != t.goal).map(|t| t.far.transpose().to_cols_array_2d()),
         hand_balls: hand_balls.balls.iter().map(|(c, r)| (c.to_array(), *r)).collect(),
     };
     {
         let mut s = world.resource_mut::<SearchArm>();
         let trees = s.trees.view().cloned().unwrap_or_default();
-        s.views.push(ViewRecord { capture: shot, joints, trees, result: outcome });
+        s.views.push(ViewRecord { capture: shot.clone(), joints, trees, result: outcome });
         s.problem = Some(problem);
     }
     match result {
-        Ok(found) => {
-            world.resource_mut::<SearchArm>().found = Some(found);
-            set(world, SearchState::Commit);
-        }
-        Err(_) => set(world, SearchState::Position),
+        Ok((found, joints)) => Grown::Found(found, joints),
+        Err(_) if met => Grown::NotFollowed,
+        Err(_) if goal.is_some() && world.resource::<SearchArm>().search.goal.is_some() => Grown::NotMet,
+        Err(_) => Grown::NoGoal,
     }
 }
 
@@ -704,9 +781,11 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
     let grasp_frames: Vec<&Capture> = kept.iter().filter(|f| f.role == ArmRole::Grasp).collect();
     let masks: Vec<Option<Vec<bool>>> = grasp_frames.iter().map(|f| nearest_detection(f, center, radius).map(|d| super::look::own_surface_mask(f, d))).collect();
     let views: Vec<DepthView> = std::iter::once(target_view).chain(grasp_frames.iter().zip(&masks).map(|(f, m)| DepthView { ignore: m.as_deref(), ..depth_view(f) })).collect();
-    let pregrasp_free = |rotation, pregrasp| InImage { view: plain, shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation, step }.free(pregrasp);
+    let pregrasp_free = |rotation, pregrasp| InImage { view: plain, shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation: HandRotation::fixed(rotation), step }.free(pregrasp);
     let grasp_seen_free = |hand: &Hand, rotation, pregrasp| grasp_free_in(&views, step, center, pregrasp, rotation, hand).is_ok();
-    let chosen = goal_for(world, (center, radius), shell, "seen free", pregrasp_free, grasp_seen_free).and_then(|goal| {
+    let given_up = world.resource::<SearchArm>().given_up_goals.clone();
+    let chosen = goals_for(world, (center, radius), shell, "seen free", pregrasp_free, grasp_seen_free, 1, &given_up).and_then(|goals| {
+        let goal = goals[0];
         let vouched = with_hand(world, ArmRole::Grasp, |hand, _| grasp_free_in(&views, step, center, goal.pregrasp, goal.rotation, hand)).map_err(|e| e.to_string())?;
         Ok((goal, vouched.iter().map(|&k| grasp_frames[k - 1].index).collect()))
     });
@@ -719,17 +798,20 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
     Ok(goal)
 }
 
-/// The first goal for the apple (centre, radius) whose pre-grasp point and grasp pass the
-/// checks given (G's hand, the rotation, the pre-grasp point), on `evidence`, and that G reaches
-/// with the forearm behind the hand ([`hpirc::choose_goal`](crate::planning::hpirc::choose_goal)).
-pub(super) fn goal_for(
+/// The first `max` goals for the apple (centre, radius) whose pre-grasp point and grasp pass
+/// the checks given (G's hand, the rotation, the pre-grasp point), on `evidence`, and that G
+/// reaches with the forearm behind the hand, in rank
+/// ([`hpirc::choose_goals`](crate::planning::hpirc::choose_goals)).
+pub(super) fn goals_for(
     world: &mut World,
     (center, radius): (DVec3, f64),
     shell: GraspShell,
     evidence: &'static str,
     pregrasp_free: impl Fn(DMat3, DVec3) -> bool,
     grasp_free: impl Fn(&Hand, DMat3, DVec3) -> bool,
-) -> Result<Goal, String> {
+    max: usize,
+    skip: &[DMat3],
+) -> Result<Vec<Goal>, String> {
     with_hand(world, ArmRole::Grasp, |hand, g| {
         let base_from_world = g.world_from_base.inverse();
         let reaches = |rotation: DMat3, p: DVec3| {
@@ -737,7 +819,7 @@ pub(super) fn goal_for(
             g.tcp.solve_nearest(&(base_from_world * pose), &g.q).is_ok_and(|q| forearm_behind_hand(hand, &q, &pose).is_ok())
         };
         let checks = GoalChecks { evidence, pregrasp_free, grasp_free: |rotation, pregrasp| grasp_free(hand, rotation, pregrasp), reaches };
-        crate::planning::hpirc::choose_goal(center, radius, &shell, checks)
+        crate::planning::hpirc::choose_goals(center, radius, &shell, checks, max, skip)
     })
 }
 
@@ -745,30 +827,34 @@ pub(super) fn goal_for(
 const FOLLOW_SAMPLES_PER_M: f64 = 50.0;
 
 /// Before G commits: G's joints along the whole way from the root's joints, turning in place,
-/// then along each straight edge, and on into the apple; each IK solution nearest the last, and
-/// the arm behind the hand at every way-point and all along, and `arm_free` passing at every
-/// joint state sampled (HPIRC's images vouch for the hand only; the oracle checks the whole arm).
+/// then along each straight edge (the hand turning on the way as `rotation` says), and on into
+/// the apple at the goal's rotation; each IK solution nearest the last, and the arm behind the
+/// hand at every way-point and all along, no joint needing more than its speed limit at the
+/// moves' pace, and `arm_free` passing at every joint state sampled (HPIRC's images vouch for
+/// the hand only; the oracle checks the whole arm).
 /// Returns the joints at each way-point (the first: the root, turned).
-pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotation: DMat3, arm_free: impl Fn(&Arm, &[f64]) -> Result<(), String>) -> Result<Vec<Vec<f64>>, String> {
+pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotation: &HandRotation, arm_free: impl Fn(&Arm, &[f64]) -> Result<(), String>) -> Result<Vec<Vec<f64>>, String> {
     let root = NodeIndex::new(found.root);
     let NodeKind::Position { joints: Some(q_root) } = world.resource::<Graph>().node(root).kind.clone() else { return Err("the root has no joints".into()) };
     with_hand(world, ArmRole::Grasp, |hand, g| {
-        let at = |p: DVec3| DAffine3::from_mat3_translation(rotation, p);
-        let start = g.world_from_base * g.tcp.chain.forward(&q_root);
-        let (a, b) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&rotation));
-        let turn: Vec<DAffine3> = (1..=24).map(|i| DAffine3::from_rotation_translation(a.slerp(b, i as f64 / 24.0), start.translation)).collect();
         let followed = |samples: Vec<Vec<f64>>| -> Result<Vec<f64>, String> {
             samples.iter().try_for_each(|q| arm_free(g, q))?;
             Ok(samples.last().expect("samples").clone())
         };
-        let mut q = followed(track(hand, &q_root, &turn, |_, _| Ok(())).map_err(|e| e.to_string())?)?;
-        forearm_behind_hand(hand, &q, &at(start.translation)).map_err(|e| e.to_string())?;
+        let mut q = followed(turn_at_root(hand, g, &q_root, rotation)?)?;
         let mut joints = vec![q.clone()];
         let points: Vec<DVec3> = found.waypoints.iter().map(|w| w.0).chain([center]).collect();
         for (k, pair) in points.windows(2).enumerate() {
             let n = ((pair[0].distance(pair[1]) * FOLLOW_SAMPLES_PER_M).ceil() as usize).max(1);
-            let poses: Vec<DAffine3> = (1..=n).map(|i| at(pair[0].lerp(pair[1], i as f64 / n as f64))).collect();
-            q = followed(track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?)?;
+            // Into the apple the hand keeps the goal's rotation.
+            let into_apple = k + 1 == found.waypoints.len();
+            let turned = |s: f64| if into_apple { rotation.goal } else { rotation.between(pair[0], pair[1], s) };
+            let poses: Vec<DAffine3> = (1..=n).map(|i| i as f64 / n as f64).map(|s| DAffine3::from_mat3_translation(turned(s), pair[0].lerp(pair[1], s))).collect();
+            let along = track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?;
+            if !into_apple {
+                within_speed(g, &q, &along, &DAffine3::from_mat3_translation(turned(0.0), pair[0]), poses.last().expect("samples"))?;
+            }
+            q = followed(along)?;
             // The last pair runs into the apple: its end is no way-point.
             if k + 1 < found.waypoints.len() {
                 joints.push(q.clone());
@@ -778,25 +864,82 @@ pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotat
     })
 }
 
+/// G's joints turning its hand in place at a root (joints `q_root`) into the path's rotation
+/// there: IK that follows the turn without a jump, no joint beyond its speed limit, the forearm
+/// behind the hand at its end.
+fn turn_at_root(hand: &Hand, g: &Arm, q_root: &[f64], rotation: &HandRotation) -> Result<Vec<Vec<f64>>, String> {
+    let start = g.world_from_base * g.tcp.chain.forward(q_root);
+    let end = rotation.at(start.translation);
+    let (a, b) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&end));
+    let turn: Vec<DAffine3> = (1..=24).map(|i| DAffine3::from_rotation_translation(a.slerp(b, i as f64 / 24.0), start.translation)).collect();
+    let turned = track(hand, q_root, &turn, |_, _| Ok(())).map_err(|e| e.to_string())?;
+    within_speed(g, q_root, &turned, &start, turn.last().expect("samples"))?;
+    forearm_behind_hand(hand, turned.last().expect("samples"), &DAffine3::from_mat3_translation(end, start.translation)).map_err(|e| e.to_string())?;
+    Ok(turned)
+}
+
+/// The roots of `roots` where G can turn its hand in place into the path's rotation
+/// ([`turn_at_root`]): τa grows from those only, so that a path found starts where G can take
+/// it up.
+pub(super) fn roots_g_can_turn_at(world: &mut World, roots: Vec<Root>, rotation: &HandRotation) -> Vec<Root> {
+    let joints: Vec<Option<Vec<f64>>> = {
+        let graph = world.resource::<Graph>();
+        roots
+            .iter()
+            .map(|r| match &graph.node(NodeIndex::new(r.node)).kind {
+                NodeKind::Position { joints } => joints.clone(),
+                NodeKind::Apple { .. } => None,
+            })
+            .collect()
+    };
+    with_hand(world, ArmRole::Grasp, |hand, g| roots.into_iter().zip(joints).filter(|(_, q)| q.as_ref().is_some_and(|q| turn_at_root(hand, g, q, rotation).is_ok())).map(|(r, _)| r).collect())
+}
+
+/// A straight TCP move from `from` to `to` runs at the motion limits' pace (linear, or turning):
+/// the joints `samples` along it (evenly spaced, after `from_q`) must not need more than their
+/// own speed limits at that pace.
+fn within_speed(g: &Arm, from_q: &[f64], samples: &[Vec<f64>], from: &DAffine3, to: &DAffine3) -> Result<(), String> {
+    let (distance, angle) = crate::robot::kinematics::pose_error(from, to);
+    let pace = (g.limits.linear_speed / distance).min(g.limits.angular_speed / angle);
+    if !pace.is_finite() {
+        return Ok(());
+    }
+    let per_sample = pace * samples.len() as f64;
+    let mut last = from_q;
+    for (q, k) in samples.iter().zip(1..) {
+        for (i, (a, b)) in q.iter().zip(last).enumerate() {
+            let needed = (a - b).abs() * per_sample;
+            if needed > g.tcp.chain.velocities[i] {
+                let at = from.translation.lerp(to.translation, k as f64 / samples.len() as f64);
+                return Err(format!("the move would turn {} at {needed:.2} rad/s, beyond its limit of {:.2} rad/s, at ({:.3}, {:.3}, {:.3})", g.tcp.chain.joint_names[i], g.tcp.chain.velocities[i], at.x, at.y, at.z));
+            }
+        }
+        last = q;
+    }
+    Ok(())
+}
+
 /// COMMIT: the found path joins the apple to C, each edge certified by the image of S that
 /// showed it free.
 fn commit(world: &mut World) {
     let Some(target) = world.resource::<SearchArm>().target else { return set(world, SearchState::Watch) };
     let Some((found, joints)) = world.resource_mut::<SearchArm>().found.take() else { return set(world, SearchState::Position) };
-    let rotation = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal").rotation;
+    let goal = world.resource::<SearchArm>().search.goal.expect("a path ends at the goal");
+    let rotation = HandRotation::to_goal(&goal, arm_facts(world).grasp_shell.center);
     let certificates = world.resource::<SearchArm>().certificates.clone();
     let also = world.resource::<SearchArm>().goal_frames.clone();
-    join_path(world, target, &found, &joints, rotation, |view| certificates[view].clone(), &also, "hpirc");
+    join_path(world, target, &found, &joints, &rotation, |view| certificates[view].clone(), &also, "hpirc");
     world.resource_mut::<SearchArm>().found_any = true;
     finish_target(world, None);
 }
 
 /// A found path joins the apple `target` to C: the root, turned to the path's orientation, and
 /// each way-point become position nodes; each edge is a certified corridor whose certificate
-/// `certificate` gives by the view that certified it; the last way-point (the pre-grasp point)
-/// sees the apple, with the approach certified there (and by G's frames `also`, where they
-/// vouched for part of it); the apple turns red. `by` names the planner in the event log.
-pub(super) fn join_path(world: &mut World, target: NodeIndex, found: &Found, joints: &[Vec<f64>], rotation: DMat3, certificate: impl Fn(usize) -> Certificate, also: &[u64], by: &str) {
+/// `certificate` gives by the view that certified it, the hand turning along it from its start's
+/// rotation to its end's (`rotation`); the last way-point (the pre-grasp point) sees the apple,
+/// with the approach certified there at the goal's rotation (and by G's frames `also`, where
+/// they vouched for part of it); the apple turns red. `by` names the planner in the event log.
+pub(super) fn join_path(world: &mut World, target: NodeIndex, found: &Found, joints: &[Vec<f64>], rotation: &HandRotation, certificate: impl Fn(usize) -> Certificate, also: &[u64], by: &str) {
     let root = NodeIndex::new(found.root);
     let root_joints = match &world.resource::<Graph>().node(root).kind {
         NodeKind::Position { joints: Some(q) } => q.clone(),
@@ -809,9 +952,12 @@ pub(super) fn join_path(world: &mut World, target: NodeIndex, found: &Found, joi
     let mut from = (root, root_joints);
     let mut last_start = found.waypoints[0].0;
     for (k, ((p, view), q)) in found.waypoints.iter().zip(joints).enumerate() {
-        // The first edge turns the hand at the root; the others keep the path's rotation.
-        let (start, turn_from) = if k == 0 { (*p, Some(root_rotation)) } else { (last_start, None) };
-        let corridor = Corridor { rotation, turn_from, start, end: *p, start_joints: from.1.clone(), end_joints: q.clone(), certificate: certificate(*view) };
+        // The first edge turns the hand at the root; the others turn it on the way where the
+        // path's rotation differs at their ends.
+        let (start, from_rotation) = if k == 0 { (*p, root_rotation) } else { (last_start, rotation.at(last_start)) };
+        let to_rotation = rotation.at(*p);
+        let turn_from = (from_rotation != to_rotation).then_some(from_rotation);
+        let corridor = Corridor { rotation: to_rotation, turn_from, start, end: *p, start_joints: from.1.clone(), end_joints: q.clone(), certificate: certificate(*view) };
         let node = world.resource_mut::<Graph>().add_position(*p, Some(q.clone()));
         log(world, Event::Node { node: node.index(), kind: "position", position: p.to_array() });
         world.resource_mut::<Graph>().connect_positions(from.0, node, Provenance::Certified { corridor });
@@ -820,7 +966,7 @@ pub(super) fn join_path(world: &mut World, target: NodeIndex, found: &Found, joi
         last_start = *p;
     }
     let (pregrasp, pregrasp_view) = *found.waypoints.last().expect("a path has way-points");
-    let approach = Corridor { rotation, turn_from: None, start: pregrasp, end: pregrasp, start_joints: from.1.clone(), end_joints: from.1.clone(), certificate: Certificate { also_grasp_frames: also.to_vec(), ..certificate(pregrasp_view) } };
+    let approach = Corridor { rotation: rotation.goal, turn_from: None, start: pregrasp, end: pregrasp, start_joints: from.1.clone(), end_joints: from.1.clone(), certificate: Certificate { also_grasp_frames: also.to_vec(), ..certificate(pregrasp_view) } };
     world.resource_mut::<Graph>().join_apple(from.0, target, approach);
     let with = if also.is_empty() { String::new() } else { format!(", with G's frames {also:?}") };
     log(world, Event::Edge { a: from.0.index(), b: target.index(), kind: "visibility", provenance: format!("approach certified ({by}{with})") });
@@ -833,7 +979,7 @@ fn finish_target(world: &mut World, failure: Option<&str>) {
     let joined = world.resource::<SearchArm>().found_any;
     let attempt = {
         let s = world.resource::<SearchArm>();
-        Attempt { node: target.index(), found: joined, views: s.search.views, looks: s.looks, iterations: s.search.iterations, planning_time_ms: s.cpu_s * 1e3 }
+        Attempt { node: target.index(), found: joined, views: s.search.views, looks: s.looks, goals: s.goals_taken, iterations: s.search.iterations, planning_time_ms: s.cpu_s * 1e3 }
     };
     if let Some(reason) = failure.filter(|_| !joined) {
         // A red apple keeps why G's own images gave it no approach.

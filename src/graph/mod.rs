@@ -162,13 +162,14 @@ pub struct Certificate {
     pub also_grasp_frames: Vec<u64>,
 }
 
-/// A straight TCP segment with one fixed orientation, or a turn of the hand in place, whose
+/// A straight TCP segment, the hand at one orientation or turning on the way (slerped with the
+/// TCP's progress, as a straight TCP move turns it), or a turn of the hand in place, whose
 /// corridor passed the free-space check in one image, with the joints at its ends.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Corridor {
     /// The hand's rotation: all along, or at the end of a turn.
     pub rotation: DMat3,
-    /// For a turn in place (`start` = `end`): the rotation it turns from.
+    /// For a turn (in place where `start` = `end`, else on the way): the rotation at `start`.
     pub turn_from: Option<DMat3>,
     pub start: DVec3,
     pub end: DVec3,

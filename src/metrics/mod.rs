@@ -146,7 +146,7 @@ impl ContactCounts {
 
 /// What became of an apple: `picked`, `gone` (G re-detected it absent), `unreachable`,
 /// `no_certified_approach`, `grasp_missed`, `knocked_off`, `dropped_outside_bin`,
-/// `moved_by_hand` (in the viewer's sandbox), or `not_attempted`.
+/// `moved_by_hand` (in the viewer's sandbox), `out_of_time`, or `not_attempted`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Fate {
@@ -161,6 +161,8 @@ pub enum Fate {
     DroppedOutsideBin,
     /// A person's hand in the viewer took it, threw it or knocked it off.
     MovedByHand,
+    /// In C when the episode's time limit ran out, not yet reached.
+    OutOfTime,
     NotAttempted,
 }
 

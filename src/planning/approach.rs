@@ -17,7 +17,6 @@ use glam::{DAffine3, DMat3, DVec3};
 use super::free_space::{Blocked, DepthView, check_balls, check_visible, segment_points};
 use crate::graph::{Certificate, Corridor};
 use crate::motion::grasp::PREGRASP_STANDOFF_M;
-use crate::motion::scan::look_pose;
 use crate::robot::kinematics::{ArmKinematics, HandExtent, link_poses};
 use crate::robot::model::RobotModel;
 
@@ -79,10 +78,65 @@ impl fmt::Display for NoApproach {
     }
 }
 
-/// The approach directions tried, in order, as (rise, turn) in degrees: the camera's ray first,
-/// then the ray raised (coming from below, away from the branch an apple hangs from) and turned
-/// to either side.
-const DIRECTIONS_DEG: [(f64, f64); 7] = [(0.0, 0.0), (20.0, 0.0), (40.0, 0.0), (0.0, 25.0), (0.0, -25.0), (20.0, 25.0), (20.0, -25.0)];
+/// Half-angle of the cap of approach directions round the line from G to the apple: the whole
+/// side of the apple that faces G, from below, from above and from either side.
+pub const CAP_HALF_ANGLE_DEG: f64 = 90.0;
+
+/// Directions spread over the cap (equal areas, the cap's axis first): about 20° apart, every
+/// direction of the cap within 20° of one of them.
+pub const CAP_DIRECTIONS: usize = 48;
+
+/// One way into an apple: the hand moves along `direction` (the TCP's z axis) turned as
+/// `rotation`; `off_axis_rad` is its angle from the line from G, the score approaches are ranked
+/// by (least first: the straighter the way in, the less the arm must turn its wrist to it and
+/// the shorter G's way round to it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproachFrame {
+    pub direction: DVec3,
+    pub rotation: DMat3,
+    pub off_axis_rad: f64,
+}
+
+/// Every approach to an apple that G sees along `toward` (from G's camera or its shoulder to
+/// the apple): [`CAP_DIRECTIONS`] directions over the cap of [`CAP_HALF_ANGLE_DEG`] round it,
+/// each with the hand's four rolls about it, ranked by their angle from `toward` (rolls in
+/// [`ROLLS`] order). The one set G's certification, S's goal choice and the oracle all draw
+/// from.
+pub fn approach_frames(toward: DVec3) -> Vec<ApproachFrame> {
+    let axis = toward.normalize_or(DVec3::Y);
+    let (u, v) = axis.any_orthonormal_pair();
+    let cos_max = CAP_HALF_ANGLE_DEG.to_radians().cos();
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let mut frames = Vec::with_capacity(CAP_DIRECTIONS * ROLLS.len());
+    for i in 0..CAP_DIRECTIONS {
+        // Equal-area rings from the axis (i = 0) to the rim (the last), turned by the golden angle.
+        let cos = 1.0 - (1.0 - cos_max) * i as f64 / (CAP_DIRECTIONS - 1) as f64;
+        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        let phi = golden * i as f64;
+        let direction = (axis * cos + (u * phi.cos() + v * phi.sin()) * sin).normalize();
+        let base = hand_frame(direction, axis);
+        for roll in ROLLS {
+            let rotation = base * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
+            frames.push(ApproachFrame { direction, rotation, off_axis_rad: cos.clamp(-1.0, 1.0).acos() });
+        }
+    }
+    frames
+}
+
+/// The hand's frame moving along `direction` at roll 0: as a camera looking that way, its
+/// y axis as near world −Z as the direction allows (for a way in straight up or down, away from
+/// `toward`, the line from G).
+fn hand_frame(direction: DVec3, toward: DVec3) -> DMat3 {
+    let z = direction;
+    let y = [DVec3::NEG_Z, -toward, toward.any_orthonormal_vector()]
+        .into_iter()
+        .find_map(|down| {
+            let across = down - z * z.dot(down);
+            (across.length() > 1e-3).then(|| across.normalize())
+        })
+        .expect("some reference lies off the direction");
+    DMat3::from_cols(y.cross(z), y, z)
+}
 
 /// A straight corridor to an apple (centre, radius) that `view` shows free for the hand's
 /// profile, tested every `step` metres: from the grasp (the TCP at the apple's centre, the
@@ -90,29 +144,27 @@ const DIRECTIONS_DEG: [(f64, f64); 7] = [(0.0, 0.0), (20.0, 0.0), (40.0, 0.0), (
 /// [`MAX_ENTRY_FROM_CAMERA_M`] of the camera (to the nearest test point).
 /// Returns it with the joints that follow it from G's pose (`from_tcp`, world; joints
 /// `from_joints`) and on to the apple's centre. The corridor's rotation has its z axis along the
-/// way in; `certificate` names the image `view` is. Directions ([`DIRECTIONS_DEG`]) and rolls
-/// are tried in turn, since the hand is wider on its camera's side; the first failure is the
-/// one reported.
+/// way in; `certificate` names the image `view` is. The approaches of [`approach_frames`] round
+/// the camera's ray are tried in turn, skipping those whose line passes too far from the camera
+/// for any start to lie within reach of it; the first failure is the one reported.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_approach(view: &DepthView, step: f64, center: DVec3, radius: f64, hand: &Hand, from_tcp: &DAffine3, from_joints: &[f64], certificate: Certificate) -> Result<Corridor, NoApproach> {
     let camera = view.camera_from_world.inverse().translation;
-    let ray = (center - camera).normalize();
-    let side = ray.cross(DVec3::Z).try_normalize().unwrap_or(DVec3::X);
     let mut first_failure = None;
-    for (rise, turn) in DIRECTIONS_DEG {
-        let direction = glam::DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (glam::DQuat::from_axis_angle(side, rise.to_radians()) * ray);
-        for roll in ROLLS {
-            let frame = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
-            match corridor(view, step, camera, center, radius, direction, frame, hand) {
-                Ok((start, pregrasp)) => match joints_along(hand, from_tcp, from_joints, frame, start, pregrasp, center) {
-                    Ok((start_joints, end_joints)) => return Ok(Corridor { rotation: frame, turn_from: None, start, end: pregrasp, start_joints, end_joints, certificate }),
-                    Err(e) => {
-                        first_failure.get_or_insert(e);
-                    }
-                },
-                Err(e) => {
-                    first_failure.get_or_insert(e);
-                }
+    for frame in approach_frames(center - camera) {
+        let direction = frame.direction;
+        let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
+        let nearest = pregrasp - direction * (pregrasp - camera).dot(direction).max(0.0);
+        if nearest.distance(camera) > MAX_ENTRY_FROM_CAMERA_M + step {
+            first_failure.get_or_insert(NoApproach::Blocked { at: nearest.to_array(), from_camera_m: nearest.distance(camera), why: Blocked::OutsideImage });
+            continue;
+        }
+        let attempt = corridor(view, step, camera, center, radius, direction, frame.rotation, hand)
+            .and_then(|(start, pregrasp)| joints_along(hand, from_tcp, from_joints, frame.rotation, start, pregrasp, center).map(|joints| (start, pregrasp, joints)));
+        match attempt {
+            Ok((start, pregrasp, (start_joints, end_joints))) => return Ok(Corridor { rotation: frame.rotation, turn_from: None, start, end: pregrasp, start_joints, end_joints, certificate }),
+            Err(e) => {
+                first_failure.get_or_insert(e);
             }
         }
     }
@@ -266,6 +318,7 @@ pub fn arm_behind_hand(hand: &Hand, q: &[f64], tcp: &DAffine3) -> Result<(), NoA
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::motion::scan::look_pose;
     use crate::robot::kinematics::hand_extent;
     use crate::sensing::camera::Intrinsics;
     use std::path::Path;
@@ -332,6 +385,37 @@ mod tests {
 
     fn intrinsics() -> Intrinsics {
         Intrinsics::from_fov(640, 480, 87.0, 70.9)
+    }
+
+    #[test]
+    fn approaches_cover_the_side_facing_g_evenly_best_ranked_first() {
+        let toward = DVec3::new(0.3, 1.0, -0.2).normalize();
+        let frames = approach_frames(toward);
+        assert_eq!(frames.len(), CAP_DIRECTIONS * ROLLS.len());
+        assert!((frames[0].direction - toward).length() < 1e-12, "the straight way in first");
+        assert!(frames.windows(2).all(|w| w[0].off_axis_rad <= w[1].off_axis_rad + 1e-12), "ranked by the angle from the line from G");
+        for f in &frames {
+            assert!((f.rotation.z_axis - f.direction).length() < 1e-12);
+            assert!((f.rotation.transpose() * f.rotation - DMat3::IDENTITY).abs_diff_eq(DMat3::ZERO, 1e-12), "a rotation");
+            assert!((f.rotation.determinant() - 1.0).abs() < 1e-12);
+            assert!(f.direction.dot(toward) >= CAP_HALF_ANGLE_DEG.to_radians().cos() - 1e-12, "within the cap");
+        }
+        // Every direction of the cap lies within about 20° of one tried: from below, above and the
+        // sides as well as straight in.
+        let (u, v) = toward.any_orthonormal_pair();
+        for i in 0..=30 {
+            for j in 0..60 {
+                let (theta, phi) = (CAP_HALF_ANGLE_DEG.to_radians() * i as f64 / 30.0, std::f64::consts::TAU * j as f64 / 60.0);
+                let d = toward * theta.cos() + (u * phi.cos() + v * phi.sin()) * theta.sin();
+                let nearest = frames.iter().map(|f| f.direction.angle_between(d)).fold(f64::INFINITY, f64::min);
+                assert!(nearest < 20.5f64.to_radians(), "{d} is {:.1}° from every approach", nearest.to_degrees());
+            }
+        }
+        assert!(frames.iter().any(|f| f.direction.z > 0.95), "from below");
+        // A way in straight up or down still has a frame.
+        for f in approach_frames(DVec3::Z) {
+            assert!(f.rotation.is_finite() && (f.rotation.determinant() - 1.0).abs() < 1e-9);
+        }
     }
 
     #[test]

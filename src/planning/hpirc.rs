@@ -13,10 +13,10 @@ use glam::{DAffine3, DMat3, DQuat, DVec3};
 use rand::Rng;
 use rand::SeedableRng;
 
+use super::approach::approach_frames;
 use super::free_space::{DepthView, check_visible, segment_points};
 use super::rrt::{Params, Space, Tree, grow};
 use crate::motion::grasp::PREGRASP_STANDOFF_M;
-use crate::motion::scan::look_pose;
 use crate::robot::kinematics::Chain;
 use crate::sensing::camera::Intrinsics;
 
@@ -195,14 +195,69 @@ impl BallFree for DepthView<'_> {
     }
 }
 
-/// RRT-Connect's space for G's hand: TCP positions of G with its hand at `rotation`, free where
-/// every ball of the hand is free in `view` and the position lies in G's shell and in H.
+/// How G's hand is turned at each point of a path to a goal: the wrist turns on the way. Within
+/// [`HOLD_M`] of the pre-grasp point the hand is at the goal's rotation; from there out, over
+/// [`BLEND_M`], it tilts (smoothly) to `far`: the goal's rotation turned the least way that
+/// points its axis out from G's shoulder, as an arm reaching out holds its hand. An approach
+/// from below or from the side is so taken up near the apple, not all the way from C. Along an
+/// edge the hand turns between its ends' rotations as a straight TCP move does (slerp).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandRotation {
+    pub goal: DMat3,
+    pub pregrasp: DVec3,
+    pub far: DMat3,
+}
+
+/// How far beyond the pre-grasp point the hand keeps the goal's rotation, metres.
+pub const HOLD_M: f64 = 0.05;
+/// Over how much more it tilts to the reaching-out rotation, metres.
+pub const BLEND_M: f64 = 0.25;
+
+impl HandRotation {
+    /// One rotation everywhere.
+    pub fn fixed(rotation: DMat3) -> Self {
+        Self { goal: rotation, pregrasp: DVec3::ZERO, far: rotation }
+    }
+
+    /// For the way to `goal` of an arm whose shoulder is at `shoulder`.
+    pub fn to_goal(goal: &Goal, shoulder: DVec3) -> Self {
+        let out = (goal.pregrasp - shoulder).normalize_or(goal.rotation.z_axis);
+        let tilt = DQuat::from_rotation_arc(goal.rotation.z_axis, out);
+        Self { goal: goal.rotation, pregrasp: goal.pregrasp, far: DMat3::from_quat(tilt) * goal.rotation }
+    }
+
+    /// The hand's rotation with the TCP at `p`.
+    pub fn at(&self, p: DVec3) -> DMat3 {
+        let w = ((p.distance(self.pregrasp) - HOLD_M) / BLEND_M).clamp(0.0, 1.0);
+        if w == 0.0 || self.far == self.goal {
+            return self.goal;
+        }
+        let w = w * w * (3.0 - 2.0 * w);
+        DMat3::from_quat(DQuat::from_mat3(&self.goal).slerp(DQuat::from_mat3(&self.far), w))
+    }
+
+    /// The rotation a fraction `s` along the straight move from `a` to `b`.
+    pub fn between(&self, a: DVec3, b: DVec3, s: f64) -> DMat3 {
+        let (ra, rb) = (self.at(a), self.at(b));
+        if ra == rb || s <= 0.0 {
+            return ra;
+        }
+        if s >= 1.0 {
+            return rb;
+        }
+        DMat3::from_quat(DQuat::from_mat3(&ra).slerp(DQuat::from_mat3(&rb), s))
+    }
+}
+
+/// RRT-Connect's space for G's hand: TCP positions of G with its hand turned as `rotation`
+/// gives, free where every ball of the hand is free in `view` and the position lies in G's
+/// shell and in H.
 pub struct TcpSpace<'a, F> {
     pub view: F,
     pub shell: GraspShell,
     pub volume: Volume,
     pub hand: &'a HandBalls,
-    pub rotation: DMat3,
+    pub rotation: HandRotation,
     /// Largest spacing of the states tested along a motion, metres.
     pub step: f64,
 }
@@ -223,13 +278,35 @@ impl<F: BallFree> TcpSpace<'_, F> {
 
     /// The hand's balls at `p` free, wherever `p` is.
     pub fn hand_free(&self, p: DVec3) -> bool {
-        self.hand.at(&self.rotation, p).all(|(c, r)| self.view.ball_free(c, r))
+        self.hand_free_at(&self.rotation.at(p), p)
     }
 
-    /// Whether G's hand can turn in place at `p` from `from` to this space's rotation: the balls
-    /// are checked at orientations spaced so that none moves more than `step` between them.
+    fn hand_free_at(&self, rotation: &DMat3, p: DVec3) -> bool {
+        self.hand.at(rotation, p).all(|(c, r)| self.view.ball_free(c, r))
+    }
+
+    /// The hand's balls free at every state of the straight move from `a` to `b`
+    /// ([`TcpSpace::motion_states`]), wherever they are.
+    pub fn hand_free_along(&self, a: DVec3, b: DVec3) -> bool {
+        self.motion_states(a, b).all(|(p, r)| self.hand_free_at(&r, p))
+    }
+
+    /// The states tested along the straight move from `a` to `b`, as (TCP, rotation): spaced so
+    /// that no ball of the hand moves more than `step` from one to the next, with the hand
+    /// turning as [`HandRotation::between`] says.
+    pub fn motion_states(&self, a: DVec3, b: DVec3) -> impl Iterator<Item = (DVec3, DMat3)> + '_ {
+        let angle = DQuat::from_mat3(&self.rotation.at(a)).angle_between(DQuat::from_mat3(&self.rotation.at(b)));
+        let n = ((a.distance(b) + angle * self.hand.reach()) / self.step).ceil().max(1.0) as usize;
+        (0..=n).map(move |i| {
+            let s = i as f64 / n as f64;
+            (a.lerp(b, s), self.rotation.between(a, b, s))
+        })
+    }
+
+    /// Whether G's hand can turn in place at `p` from `from` to this space's rotation there: the
+    /// balls are checked at orientations spaced so that none moves more than `step` between them.
     pub fn turn_free(&self, p: DVec3, from: DMat3) -> bool {
-        let (a, b) = (DQuat::from_mat3(&from), DQuat::from_mat3(&self.rotation));
+        let (a, b) = (DQuat::from_mat3(&from), DQuat::from_mat3(&self.rotation.at(p)));
         let n = ((a.angle_between(b) * self.hand.reach() / self.step).ceil() as usize).max(1);
         self.shell.contains(p)
             && (0..=n).all(|i| {
@@ -272,7 +349,7 @@ impl<F: BallFree> Space<3> for TcpSpace<'_, F> {
     }
 
     fn motion_free(&self, a: &DVec3, b: &DVec3) -> bool {
-        segment_points(*a, *b, self.step).all(|p| self.free(p))
+        self.motion_states(*a, *b).all(|(p, r)| self.shell.contains(p) && self.volume.contains(p) && self.hand_free_at(&r, p))
     }
 }
 
@@ -282,23 +359,6 @@ pub struct Goal {
     pub rotation: DMat3,
     pub pregrasp: DVec3,
 }
-
-/// Approach directions tried for G's grasp, as (rise, turn) in degrees from G's shoulder's line
-/// to the apple, and the rolls of the hand about them in quarter turns.
-const GOAL_DIRECTIONS_DEG: [(f64, f64); 11] = [
-    (0.0, 0.0),
-    (20.0, 0.0),
-    (40.0, 0.0),
-    (0.0, 25.0),
-    (0.0, -25.0),
-    (20.0, 25.0),
-    (20.0, -25.0),
-    (40.0, 25.0),
-    (40.0, -25.0),
-    (-20.0, 0.0),
-    (-40.0, 0.0),
-];
-const GOAL_ROLLS: [u32; 4] = [2, 1, 3, 0];
 
 /// What a goal must pass, each at the hand's rotation for the approach: the pre-grasp point
 /// free for the whole hand, the grasp from it into the apple free, and G reaching both.
@@ -311,37 +371,54 @@ pub struct GoalChecks<P, Q, R> {
     pub reaches: R,
 }
 
-/// τb's root: the first approach to the apple at `center` (`radius`), from G's shoulder
-/// (`shell.center`) towards it or turned a little, that passes every check. Returns it, or how
-/// many approaches failed on which check.
-pub fn choose_goal<P, Q, R>(center: DVec3, radius: f64, shell: &GraspShell, checks: GoalChecks<P, Q, R>) -> Result<Goal, String>
+/// τb's roots in turn: the first `max` approaches to the apple at `center` (`radius`) of
+/// [`approach_frames`] round the line from G's shoulder (`shell.center`), in their rank, that
+/// pass every check, one per direction (its first roll that passes), leaving out those turned
+/// within [`SAME_GOAL_RAD`] of one of `skip` (goals given up before). Returns them, or (none passing) how many approaches failed on which check.
+pub fn choose_goals<P, Q, R>(center: DVec3, radius: f64, shell: &GraspShell, checks: GoalChecks<P, Q, R>, max: usize, skip: &[DMat3]) -> Result<Vec<Goal>, String>
 where
     P: Fn(DMat3, DVec3) -> bool,
     Q: Fn(DMat3, DVec3) -> bool,
     R: Fn(DMat3, DVec3) -> bool,
 {
-    let u0 = (center - shell.center).normalize_or_zero();
-    let side = u0.cross(DVec3::Z).normalize_or(DVec3::X);
     let mut failed = std::collections::BTreeMap::new();
-    for &(rise, turn) in &GOAL_DIRECTIONS_DEG {
-        let direction = DQuat::from_axis_angle(DVec3::Z, turn.to_radians()) * (DQuat::from_axis_angle(side, rise.to_radians()) * u0);
-        let pregrasp = center - direction * (radius + PREGRASP_STANDOFF_M);
-        for &roll in &GOAL_ROLLS {
-            let rotation = look_pose(center, direction).matrix3 * DMat3::from_rotation_z(roll as f64 * std::f64::consts::FRAC_PI_2);
-            let why = if !(checks.pregrasp_free)(rotation, pregrasp) {
-                format!("pre-grasp point not {}", checks.evidence)
-            } else if !(checks.grasp_free)(rotation, pregrasp) {
-                format!("grasp not {}", checks.evidence)
-            } else if !((checks.reaches)(rotation, pregrasp) && (checks.reaches)(rotation, center)) {
-                "G cannot reach it with the forearm behind the hand".to_owned()
-            } else {
-                return Ok(Goal { rotation, pregrasp });
-            };
-            *failed.entry(why).or_insert(0) += 1;
+    let mut goals: Vec<Goal> = Vec::new();
+    for frame in approach_frames(center - shell.center) {
+        if goals.len() >= max {
+            break;
         }
+        let (rotation, pregrasp) = (frame.rotation, center - frame.direction * (radius + PREGRASP_STANDOFF_M));
+        // One goal per direction: another roll of a direction taken up moves the arm the same way.
+        if skip.iter().any(|s| same_goal(s, &rotation)) || goals.iter().any(|g| g.rotation.z_axis == frame.direction) {
+            continue;
+        }
+        let why = if !(checks.pregrasp_free)(rotation, pregrasp) {
+            format!("pre-grasp point not {}", checks.evidence)
+        } else if !(checks.grasp_free)(rotation, pregrasp) {
+            format!("grasp not {}", checks.evidence)
+        } else if !((checks.reaches)(rotation, pregrasp) && (checks.reaches)(rotation, center)) {
+            "G cannot reach it with the forearm behind the hand".to_owned()
+        } else {
+            goals.push(Goal { rotation, pregrasp });
+            continue;
+        };
+        *failed.entry(why).or_insert(0) += 1;
     }
-    let counts: Vec<String> = failed.iter().map(|(why, n)| format!("{why} ×{n}")).collect();
-    Err(counts.join(", "))
+    if goals.is_empty() {
+        let counts: Vec<String> = failed.iter().map(|(why, n)| format!("{why} ×{n}")).collect();
+        return Err(counts.join(", "));
+    }
+    Ok(goals)
+}
+
+/// Goals turned less than this apart are one goal: an apple's approaches lie about 20° apart,
+/// and the same approach from another view of the apple (its centre a centimetre or two off)
+/// turns a degree or two.
+pub const SAME_GOAL_RAD: f64 = 0.1;
+
+/// Whether two hand rotations are the same goal's ([`SAME_GOAL_RAD`]).
+pub fn same_goal(a: &DMat3, b: &DMat3) -> bool {
+    DQuat::from_mat3(a).angle_between(DQuat::from_mat3(b)) < SAME_GOAL_RAD
 }
 
 /// A root of τa: a node of C (its id in the caller's graph), where G's TCP is and how it is
@@ -456,6 +533,15 @@ pub enum NoPath {
 }
 
 impl Search {
+    /// Gives up the goal and both trees (τa's states were checked with the hand turned for this
+    /// goal): the next goal grows new ones. The views and iterations spent are kept.
+    pub fn drop_goal(&mut self) {
+        self.goal = None;
+        self.goal_tree = None;
+        self.start = None;
+        self.roots.clear();
+    }
+
     /// Nodes in τa and τb so far.
     pub fn sizes(&self) -> (usize, usize) {
         let len = |t: &Option<(Tree<DVec3, 3>, Vec<usize>)>| t.as_ref().map_or(0, |(t, _)| t.len());
@@ -583,6 +669,55 @@ mod tests {
     }
 
     #[test]
+    fn the_wrist_keeps_the_goals_rotation_near_it_and_reaches_out_far_from_it() {
+        let shoulder = DVec3::new(0.0, 0.0, 0.7);
+        // An approach from below: the hand's axis straight up.
+        let goal = Goal { rotation: DMat3::IDENTITY, pregrasp: DVec3::new(0.1, 0.6, 0.9) };
+        let turning = HandRotation::to_goal(&goal, shoulder);
+        assert_eq!(turning.at(goal.pregrasp), goal.rotation);
+        assert_eq!(turning.at(goal.pregrasp + DVec3::new(0.0, -0.03, -0.03)), goal.rotation, "within the hold");
+        let far = goal.pregrasp + DVec3::new(0.0, -0.4, 0.0);
+        let out = (goal.pregrasp - shoulder).normalize();
+        assert!((turning.at(far).z_axis - out).length() < 1e-9, "far out the axis points away from the shoulder");
+        // The least turn: the hand's x axis, across both, is not spun.
+        assert!((turning.at(far).x_axis - goal.rotation.x_axis).length() < 0.2);
+        // Smooth: 1 mm of travel turns the hand by at most 0.01 rad.
+        let mut last = turning.at(goal.pregrasp);
+        for i in 1..=400 {
+            let r = turning.at(goal.pregrasp.lerp(far, i as f64 / 400.0));
+            assert!(DQuat::from_mat3(&r).angle_between(DQuat::from_mat3(&last)) < 0.01, "step {i}");
+            last = r;
+        }
+        // Along a move the hand turns between the ends' rotations; a fixed rotation never turns.
+        assert_eq!(turning.between(far, goal.pregrasp, 0.0), turning.at(far));
+        assert!(DQuat::from_mat3(&turning.between(far, goal.pregrasp, 1.0)).angle_between(DQuat::from_mat3(&goal.rotation)) < 1e-9);
+        let fixed = HandRotation::fixed(goal.rotation);
+        assert_eq!(fixed.at(far), goal.rotation);
+        assert_eq!(fixed.between(far, goal.pregrasp, 0.5), goal.rotation);
+    }
+
+    #[test]
+    fn a_turning_hand_is_checked_as_it_stands_at_every_state_along_a_move() {
+        let depth = vec![2.0f32; (W * H) as usize];
+        let hand = hand();
+        let volume = Volume { min: DVec3::splat(-1.0), max: DVec3::splat(2.0) };
+        let goal = Goal { rotation: DMat3::IDENTITY, pregrasp: DVec3::new(0.0, 0.0, 1.0) };
+        let turning = HandRotation::to_goal(&goal, DVec3::new(-1.0, 0.0, 1.0));
+        let space = InImage { view: view(&depth), shell: shell(), volume, hand: &hand, rotation: turning, step: 0.01 };
+        let (a, b) = (DVec3::new(0.0, 0.0, 1.4), goal.pregrasp);
+        let states: Vec<(DVec3, DMat3)> = space.motion_states(a, b).collect();
+        assert_eq!(states.first().unwrap().1, turning.at(a));
+        assert_eq!(states.last().unwrap().1, turning.at(b));
+        // No ball of the hand moves more than the step from one state to the next.
+        for w in states.windows(2) {
+            for &(c, _) in &hand.balls {
+                let moved = (w[0].0 + w[0].1 * c).distance(w[1].0 + w[1].1 * c);
+                assert!(moved <= 0.01 + 1e-9, "{moved}");
+            }
+        }
+    }
+
+    #[test]
     fn the_shell_of_a_ur5_holds_its_reach() {
         let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
         let model = crate::robot::model::RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
@@ -631,7 +766,7 @@ mod tests {
         let v = view(&depth);
         let hand = hand();
         let volume = Volume { min: DVec3::new(-0.8, -0.5, 0.5), max: DVec3::new(0.8, 0.5, 1.9) };
-        let space = InImage { view: v, shell: shell(), volume, hand: &hand, rotation: DMat3::IDENTITY, step: 0.01 };
+        let space = InImage { view: v, shell: shell(), volume, hand: &hand, rotation: HandRotation::fixed(DMat3::IDENTITY), step: 0.01 };
         // From left of the post to right of it, 1.5 m out: the straight line passes behind the
         // post, where the image shows nothing; the way is in front of it.
         let roots = [Root { node: 7, position: DVec3::new(-0.5, 0.0, 1.5), rotation: DMat3::IDENTITY }];
@@ -655,7 +790,7 @@ mod tests {
         let depth = wall_with_post(70..90, 1.0);
         let hand = hand();
         let volume = Volume { min: DVec3::new(-0.8, -0.5, 0.5), max: DVec3::new(0.8, 0.5, 1.9) };
-        let space = InImage { view: view(&depth), shell: shell(), volume, hand: &hand, rotation: DMat3::IDENTITY, step: 0.01 };
+        let space = InImage { view: view(&depth), shell: shell(), volume, hand: &hand, rotation: HandRotation::fixed(DMat3::IDENTITY), step: 0.01 };
         // The first start lies behind the post, where the image shows nothing.
         let starts = [DVec3::new(0.0, 0.0, 1.5), DVec3::new(-0.5, 0.0, 1.5)];
         assert!(!space.free(starts[0]));
@@ -682,7 +817,7 @@ mod tests {
         let mut search = Search::default();
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let params = Params { epsilon: 0.05, max_iterations: 200 };
-        let first = InImage { view: view(&blocked), shell: shell(), volume, hand: &hand, rotation: DMat3::IDENTITY, step: 0.01 };
+        let first = InImage { view: view(&blocked), shell: shell(), volume, hand: &hand, rotation: HandRotation::fixed(DMat3::IDENTITY), step: 0.01 };
         let mut drawn = TreesView::default();
         let before = search.sizes();
         assert_eq!(search.grow_in(&first, Some(goal), &roots, params, &mut rng), Err(NoPath::BudgetExhausted));

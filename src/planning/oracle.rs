@@ -8,7 +8,7 @@
 
 use glam::DVec3;
 
-use super::hpirc::{BallFree, TcpSpace};
+use super::hpirc::BallFree;
 use crate::sensing::raycast::RayScene;
 
 /// A ball is free when it overlaps no primitive of `scene` but those `skip` names (the apple
@@ -32,12 +32,6 @@ impl BallFree for TrueColliders<'_> {
     }
 }
 
-/// Whether the hand's balls, at the space's rotation, are free at every point of the segment
-/// from `a` to `b`, tested at most the space's step apart.
-pub fn segment_free(space: &TcpSpace<TrueColliders>, a: DVec3, b: DVec3) -> bool {
-    super::free_space::segment_points(a, b, space.step).all(|p| space.hand_free(p))
-}
-
 #[cfg(test)]
 mod tests {
     use glam::{DMat3, Mat3, Vec3};
@@ -45,7 +39,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::planning::hpirc::{GraspShell, Goal, HandBalls, NoPath, Root, Search, Volume};
+    use crate::planning::hpirc::{GraspShell, Goal, HandBalls, HandRotation, NoPath, Root, Search, TcpSpace, Volume};
     use crate::planning::rrt::Params;
     use crate::sensing::raycast::Shape;
 
@@ -76,7 +70,7 @@ mod tests {
             shell: GraspShell { center: DVec3::splat(0.5), r_min: 0.0, r_max: 10.0 },
             volume: Volume { min: DVec3::ZERO, max: DVec3::ONE },
             hand,
-            rotation: DMat3::IDENTITY,
+            rotation: HandRotation::fixed(DMat3::IDENTITY),
             step: 0.01,
         };
         let mut search = Search::default();
@@ -96,9 +90,9 @@ mod tests {
             let at_wall = path.windows(2).any(|w| (w[0].x - 0.5) * (w[1].x - 0.5) <= 0.0);
             assert!(at_wall, "the path crosses the wall");
             for w in path.windows(2) {
-                assert!(segment_free(&space, w[0], w[1]), "seed {seed}: edge {:?} → {:?}", w[0], w[1]);
+                assert!(space.hand_free_along(w[0], w[1]), "seed {seed}: edge {:?} → {:?}", w[0], w[1]);
                 // Finer than the planner's step: the ball cover clears the wall all along.
-                assert!(segment_free(&TcpSpace { step: 0.001, ..space }, w[0], w[1]));
+                assert!(TcpSpace { step: 0.001, ..space }.hand_free_along(w[0], w[1]));
             }
         }
     }

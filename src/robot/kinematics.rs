@@ -195,8 +195,9 @@ pub struct HandExtent {
 
 impl HandExtent {
     /// Balls (tip frame centre, radius) that hold the whole hand, whichever way it moves: each
-    /// profile disc's cylinder, from its back to its front, covered by balls at most the disc's
-    /// radius apart along the axis, each reaching the cylinder's rim halfway to the next.
+    /// profile disc's cylinder, from its back to its front, cut into slices at most the disc's
+    /// radius long, a ball at each slice's middle reaching the rim of both its ends. (Where a
+    /// ball rounds a cylinder's end it bulges beyond it, by less than the disc's radius.)
     pub fn balls(&self) -> Vec<(DVec3, f64)> {
         self.profile
             .iter()
@@ -205,7 +206,7 @@ impl HandExtent {
                 let n = ((length / d.radius.max(1e-3)).ceil() as usize).max(1);
                 let spacing = length / n as f64;
                 let radius = d.radius.hypot(spacing / 2.0);
-                (0..=n).map(move |i| (d.center.extend(d.back + spacing * i as f64), radius))
+                (0..n).map(move |i| (d.center.extend(d.back + spacing * (i as f64 + 0.5)), radius))
             })
             .collect()
     }
@@ -214,8 +215,12 @@ impl HandExtent {
 /// The [`HandExtent`] of the links rigid with `tip`. Boxes count their corners, spheres and
 /// capsules their radius around their centres or ends, cylinders their end rims (sampled, and
 /// widened by the sampling's worst shortfall so the bound holds). Each shape's profile disc is
-/// centred on it and reaches its farthest corner or rim across the axis. Mesh geometry is not
-/// counted.
+/// centred on it and reaches its farthest corner or rim across the axis; a box much longer
+/// across the axis than wide (the wrist camera, 9 × 2.5 cm) is cut into near-square slices
+/// across it, a disc each, so that its discs hug it instead of a disc round its whole length.
+/// A disc inside another that reaches at least as far ahead is merged into it (the other's
+/// cylinder reaching back as far as both), so the balls still hold both shapes. Mesh geometry
+/// is not counted.
 pub fn hand_extent(model: &RobotModel, tip: usize) -> HandExtent {
     const RIM_POINTS: usize = 64;
     let poses = link_poses(model, &vec![0.0; model.actuated_joints().len()]);
@@ -225,55 +230,86 @@ pub fn hand_extent(model: &RobotModel, tip: usize) -> HandExtent {
     for link in model.hand_links(tip) {
         for shape in &model.links[link].collisions {
             let frame = tip_from_world * poses[link] * shape.origin;
-            // The shape's surface as points, each with a radius around it.
-            let mut surface: Vec<(DVec3, f64)> = Vec::new();
+            // The shape's surface as points, each with a radius around it, in pieces (a disc each).
+            let mut pieces: Vec<Vec<(DVec3, f64)>> = Vec::new();
             match &shape.geometry {
-                LinkGeometry::Box { size } => {
-                    for corner in 0..8 {
-                        let sign = |bit: usize| if corner >> bit & 1 == 1 { 0.5 } else { -0.5 };
-                        surface.push((frame.transform_point3(DVec3::new(sign(0) * size.x, sign(1) * size.y, sign(2) * size.z)), 0.0));
-                    }
-                }
-                LinkGeometry::Sphere { radius } => surface.push((frame.translation, *radius)),
-                LinkGeometry::Capsule { radius, length } => {
-                    for end in [-0.5, 0.5] {
-                        surface.push((frame.transform_point3(DVec3::Z * end * length), *radius));
-                    }
-                }
+                LinkGeometry::Box { size } => pieces.extend(box_slices(&frame, *size)),
+                LinkGeometry::Sphere { radius } => pieces.push(vec![(frame.translation, *radius)]),
+                LinkGeometry::Capsule { radius, length } => pieces.push([-0.5, 0.5].iter().map(|end| (frame.transform_point3(DVec3::Z * end * length), *radius)).collect()),
                 LinkGeometry::Cylinder { radius, length } => {
                     let widened = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
+                    let mut rims = Vec::new();
                     for end in [-0.5, 0.5] {
                         for k in 0..RIM_POINTS {
                             let t = k as f64 / RIM_POINTS as f64 * std::f64::consts::TAU;
-                            surface.push((frame.transform_point3(DVec3::new(widened * t.cos(), widened * t.sin(), end * length)), 0.0));
+                            rims.push((frame.transform_point3(DVec3::new(widened * t.cos(), widened * t.sin(), end * length)), 0.0));
                         }
                     }
+                    pieces.push(rims);
                 }
                 LinkGeometry::Mesh { .. } => {}
             }
-            if surface.is_empty() {
-                continue;
+            for surface in pieces {
+                let center = surface.iter().map(|(p, _)| p.truncate()).sum::<glam::DVec2>() / surface.len() as f64;
+                let mut disc = ProfileDisc { center, radius: 0.0, front: f64::NEG_INFINITY, back: f64::INFINITY };
+                for (p, r) in surface {
+                    extent.radius = extent.radius.max(p.truncate().length() + r);
+                    extent.behind = extent.behind.max(-p.z + r);
+                    disc.radius = disc.radius.max(p.truncate().distance(disc.center) + r);
+                    disc.front = disc.front.max(p.z + r);
+                    disc.back = disc.back.min(p.z - r);
+                }
+                discs.push(disc);
             }
-            let mut disc = ProfileDisc { center: frame.translation.truncate(), radius: 0.0, front: f64::NEG_INFINITY, back: f64::INFINITY };
-            for (p, r) in surface {
-                extent.radius = extent.radius.max(p.truncate().length() + r);
-                extent.behind = extent.behind.max(-p.z + r);
-                disc.radius = disc.radius.max(p.truncate().distance(disc.center) + r);
-                disc.front = disc.front.max(p.z + r);
-                disc.back = disc.back.min(p.z - r);
-            }
-            discs.push(disc);
         }
     }
-    // A disc inside another that reaches at least as far ahead sweeps nothing more.
+    // A disc inside another that reaches at least as far ahead sweeps nothing more; the other
+    // reaches back over it. Of equal discs the first is kept.
     let inside = |a: &ProfileDisc, b: &ProfileDisc| a.center.distance(b.center) + a.radius <= b.radius && a.front <= b.front;
-    for (i, d) in discs.iter().enumerate() {
-        // A disc inside another is dropped; of equal discs the first is kept.
-        if !discs.iter().enumerate().any(|(j, o)| j != i && inside(d, o) && (!inside(o, d) || j < i)) {
-            extent.profile.push(*d);
+    let container = |i: usize| {
+        let d = &discs[i];
+        discs.iter().enumerate().find(|&(j, o)| j != i && inside(d, o) && (!inside(o, d) || j < i)).map(|(j, _)| j)
+    };
+    let mut kept: Vec<(usize, ProfileDisc)> = (0..discs.len()).filter(|&i| container(i).is_none()).map(|i| (i, discs[i])).collect();
+    for i in 0..discs.len() {
+        // Up the chain of containers to one that is kept.
+        let (mut at, mut steps) = (i, 0);
+        while let Some(j) = container(at).filter(|_| steps < discs.len()) {
+            at = j;
+            steps += 1;
+        }
+        if at != i
+            && let Some((_, k)) = kept.iter_mut().find(|(j, _)| *j == at)
+        {
+            k.back = k.back.min(discs[i].back);
         }
     }
+    extent.profile = kept.into_iter().map(|(_, d)| d).collect();
     extent
+}
+
+/// A box's corners (tip frame) in slices: cut across the longer of its two sides that lie most
+/// across the tip's axis into near-square slices, each slice's eight corners.
+fn box_slices(frame: &DAffine3, size: DVec3) -> Vec<Vec<(DVec3, f64)>> {
+    let axes = [DVec3::X, DVec3::Y, DVec3::Z];
+    // The box's axis nearest the tip's z axis is its depth; the other two lie across.
+    let depth = (0..3).max_by(|&a, &b| frame.transform_vector3(axes[a]).z.abs().total_cmp(&frame.transform_vector3(axes[b]).z.abs())).expect("three axes");
+    let across: Vec<usize> = (0..3).filter(|&a| a != depth).collect();
+    let (long, short) = if size[across[0]] >= size[across[1]] { (across[0], across[1]) } else { (across[1], across[0]) };
+    let slices = ((size[long] / size[short].max(1e-6)).round() as usize).clamp(1, 8);
+    (0..slices)
+        .map(|k| {
+            let (lo, hi) = (-0.5 + k as f64 / slices as f64, -0.5 + (k + 1) as f64 / slices as f64);
+            (0..8)
+                .map(|corner| {
+                    let sign = |bit: usize| if corner >> bit & 1 == 1 { 0.5 } else { -0.5 };
+                    let mut local = DVec3::new(sign(0) * size.x, sign(1) * size.y, sign(2) * size.z);
+                    local[long] = if corner >> long & 1 == 1 { hi } else { lo } * size[long];
+                    (frame.transform_point3(local), 0.0)
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Position and orientation error between two poses: metres, radians.
@@ -682,18 +718,102 @@ mod tests {
         assert!((hand.radius - 0.045f64.hypot(0.0875)).abs() < 1e-9, "{hand:?}");
         // The wrist-3 cylinder ends 0.0823 behind the flange, which is 0.12 behind the TCP.
         assert!((hand.behind - 0.2023).abs() < 1e-9, "{hand:?}");
-        // The profile: the gripper body (the wrist's narrower disc, behind it, lies inside it),
-        // the camera and two fingers, each as wide as its cross-section and at its front.
-        assert_eq!(hand.profile.len(), 4, "{hand:?}");
-        let finger = hand.profile.iter().find(|d| (d.center - glam::DVec2::new(0.055, 0.0)).length() < 1e-9).expect("the left finger's disc");
-        assert!((finger.radius - 0.005f64.hypot(0.01)).abs() < 1e-9);
+        // The profile: the gripper body (the wrist's narrower disc, behind it, lies inside it and
+        // is merged into it), the camera in four slices and each finger in two, each as wide as
+        // its cross-section and at its front.
+        assert_eq!(hand.profile.len(), 1 + 4 + 2 + 2, "{hand:?}");
+        let finger = hand.profile.iter().find(|d| (d.center - glam::DVec2::new(0.055, 0.005)).length() < 1e-9).expect("a slice of the left finger");
+        assert!((finger.radius - 0.005f64.hypot(0.005)).abs() < 1e-9);
         assert!((finger.front - 0.03).abs() < 1e-9);
         let body = hand.profile.iter().find(|d| d.center.length() < 1e-9).expect("the gripper body's disc");
         assert!((body.front + 0.07).abs() < 1e-9, "the gripper body ends 0.07 m behind the TCP: {body:?}");
-        // It reaches 0.12 m on the camera's side of the axis but about 0.04 m opposite it.
+        assert!((body.back + 0.2023).abs() < 1e-9, "the body's cylinder reaches back over wrist 3: {body:?}");
+        // It reaches 0.09 m on the camera's side of the axis (the camera's slices, 2.25 × 2.5 cm)
+        // but about 0.04 m opposite it.
         let reach = |side: glam::DVec2| hand.profile.iter().map(|d| d.center.dot(side) + d.radius).fold(0.0, f64::max);
-        assert!((reach(glam::DVec2::NEG_Y) - (0.075 + 0.045f64.hypot(0.0125))).abs() < 1e-9);
+        assert!((reach(glam::DVec2::NEG_Y) - (0.075 + 0.01125f64.hypot(0.0125))).abs() < 1e-9, "{}", reach(glam::DVec2::NEG_Y));
         assert!((reach(glam::DVec2::Y) - 0.04).abs() < 1e-4, "{}", reach(glam::DVec2::Y));
+    }
+
+    /// Points on a URDF shape's surface (its frame `frame`, tip frame), about `spacing` apart,
+    /// and the distance of a point from the solid shape (0 inside).
+    fn surface_points(geometry: &LinkGeometry, frame: &DAffine3, spacing: f64) -> Vec<DVec3> {
+        let grid = |len: f64| -> Vec<f64> {
+            let n = ((len / spacing).ceil() as usize).max(1);
+            (0..=n).map(|i| -len / 2.0 + len * i as f64 / n as f64).collect()
+        };
+        let mut local = Vec::new();
+        match geometry {
+            LinkGeometry::Box { size } => {
+                for (x, y, z) in grid(size.x).iter().flat_map(|&x| grid(size.y).into_iter().flat_map(move |y| grid(size.z).into_iter().map(move |z| (x, y, z)))) {
+                    let on_face = (x.abs() - size.x / 2.0).abs() < 1e-12 || (y.abs() - size.y / 2.0).abs() < 1e-12 || (z.abs() - size.z / 2.0).abs() < 1e-12;
+                    if on_face {
+                        local.push(DVec3::new(x, y, z));
+                    }
+                }
+            }
+            LinkGeometry::Cylinder { radius, length } => {
+                let around = ((std::f64::consts::TAU * radius / spacing).ceil() as usize).max(8);
+                for z in grid(*length) {
+                    for k in 0..around {
+                        let t = k as f64 / around as f64 * std::f64::consts::TAU;
+                        local.push(DVec3::new(radius * t.cos(), radius * t.sin(), z));
+                    }
+                }
+            }
+            other => panic!("no sampling for {other:?}"),
+        }
+        local.into_iter().map(|p| frame.transform_point3(p)).collect()
+    }
+
+    fn distance_outside(geometry: &LinkGeometry, frame: &DAffine3, p: DVec3) -> f64 {
+        let q = frame.inverse().transform_point3(p);
+        match geometry {
+            LinkGeometry::Box { size } => (q.abs() - *size / 2.0).max(DVec3::ZERO).length(),
+            LinkGeometry::Cylinder { radius, length } => glam::DVec2::new((q.truncate().length() - radius).max(0.0), (q.z.abs() - length / 2.0).max(0.0)).length(),
+            other => panic!("no distance for {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_hands_balls_hold_every_shape_of_its_links_and_say_how_far_beyond_they_reach() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let model = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let tip = model.link("tcp").unwrap();
+        let balls = hand_extent(&model, tip).balls();
+        let poses = link_poses(&model, &[0.0; 6]);
+        let tip_from_world = poses[tip].inverse();
+        let shapes: Vec<(String, LinkGeometry, DAffine3)> = model
+            .hand_links(tip)
+            .into_iter()
+            .flat_map(|l| model.links[l].collisions.iter().map(move |c| (l, c)))
+            .map(|(l, c)| (model.links[l].name.clone(), c.geometry.clone(), tip_from_world * poses[l] * c.origin))
+            .collect();
+        assert!(shapes.iter().any(|(name, ..)| name == "wrist_3_link"), "wrist 3 is part of the hand");
+        // No point of any shape lies outside the cover.
+        for (name, geometry, frame) in &shapes {
+            for p in surface_points(geometry, frame, 0.002) {
+                assert!(balls.iter().any(|(c, r)| c.distance(p) <= r + 1e-9), "{name}: {p} outside every ball");
+            }
+        }
+        // How far the cover reaches beyond the shapes: the worst point of each ball's surface.
+        let mut worst = (0.0f64, DVec3::ZERO);
+        for &(c, r) in &balls {
+            for k in 0..400 {
+                // Points spread over the sphere (a Fibonacci lattice).
+                let z = 1.0 - 2.0 * (k as f64 + 0.5) / 400.0;
+                let t = k as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                let p = c + DVec3::new((1.0 - z * z).sqrt() * t.cos(), (1.0 - z * z).sqrt() * t.sin(), z) * r;
+                let beyond = shapes.iter().map(|(_, g, f)| distance_outside(g, f, p)).fold(f64::INFINITY, f64::min);
+                if beyond > worst.0 {
+                    worst = (beyond, p);
+                }
+            }
+        }
+        println!("the hand's {} balls reach at most {:.1} mm beyond its shapes (at {:.3?}, tip frame)", balls.len(), worst.0 * 1e3, worst.1.to_array());
+        // Where a ball rounds an end of the body's cylinder (radius 4 cm; the worst is the back
+        // of wrist 3, by 27 mm) it bulges beyond it by less than that radius; nowhere more.
+        assert!(worst.0 < 0.04, "{worst:?}");
     }
 
     #[test]

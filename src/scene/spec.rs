@@ -103,15 +103,33 @@ pub struct SimulationSpec {
     pub timestep_s: f64,
     /// Seed of the run's one RNG (`SimRng`); `--seed` overrides it.
     pub seed: u64,
-    /// An episode ends after this much simulated time at the latest (default 300 s).
-    pub max_sim_time_s: f64,
+    /// An episode ends after this much simulated time at the latest. By default the scene's
+    /// budget: [`SETUP_BUDGET_S`] for the scans, and [`SECONDS_PER_APPLE`] for each apple.
+    pub max_sim_time_s: Option<f64>,
     /// Gravity along world −Z, m/s² (default 9.81).
     pub gravity: f64,
 }
 
 impl Default for SimulationSpec {
     fn default() -> Self {
-        Self { timestep_s: 1.0 / 60.0, seed: 0, max_sim_time_s: 300.0, gravity: 9.81 }
+        Self { timestep_s: 1.0 / 60.0, seed: 0, max_sim_time_s: None, gravity: 9.81 }
+    }
+}
+
+/// The default time limit's allowance for G's and S's scans and the first look, simulated
+/// seconds: the lab's scan takes about 20 s.
+pub const SETUP_BUDGET_S: f64 = 60.0;
+
+/// The default time limit's allowance per apple in the scene, simulated seconds: a pick cycle
+/// here (to the apple through C, the grasp, back and to the bin) takes 30-45 s of the arm's
+/// moves at the motion limits (the oracle's median on the leafless orchard; published robots
+/// take 6-7 s), and HPIRC's search for an apple G cannot see (S's moves and looks) about as long.
+pub const SECONDS_PER_APPLE: f64 = 45.0;
+
+impl SimulationSpec {
+    /// The time limit for a scene of `apples` apples: the scene's own, or the budget.
+    pub fn time_limit_s(&self, apples: usize) -> f64 {
+        self.max_sim_time_s.unwrap_or(SETUP_BUDGET_S + SECONDS_PER_APPLE * apples as f64)
     }
 }
 
@@ -454,6 +472,12 @@ pub struct HpircSpec {
     pub epsilon_m: f64,
     /// N: perturbed poses sampled per positioning (Algorithm 3).
     pub pose_samples: u32,
+    /// Goals (approaches into the apple, τb's roots) tried in turn per apple, best ranked
+    /// first: the next is taken up when G cannot follow a goal's path, or its trees have not
+    /// met in `views_per_goal` views. The oracle gives each goal the whole budget, J × K.
+    pub goals: u32,
+    /// Views of S a goal's trees are grown in before the next goal is taken up.
+    pub views_per_goal: u32,
     /// H: the box RRT samples are drawn from, world metres. By default, the box around C's
     /// position nodes and the target's pre-grasp point, grown by 0.15 m.
     pub sampling_volume: Option<Aabb>,
@@ -467,6 +491,8 @@ impl Default for HpircSpec {
             m: 1,
             epsilon_m: 0.05,
             pose_samples: 30,
+            goals: 8,
+            views_per_goal: 2,
             sampling_volume: None,
         }
     }

@@ -110,7 +110,9 @@ fn check_simulation(sim: &SimulationSpec) -> Check {
     if sim.timestep_s > 0.1 {
         return Err(issue(&p("timestep_s"), format!("must be at most 0.1 s for stable contacts, got {}", sim.timestep_s)));
     }
-    positive_at_most(&p("max_sim_time_s"), sim.max_sim_time_s, 86_400.0, " s (a day)")?;
+    if let Some(limit) = sim.max_sim_time_s {
+        positive_at_most(&p("max_sim_time_s"), limit, 86_400.0, " s (a day)")?;
+    }
     within(&p("gravity"), sim.gravity, -100.0, 100.0, " m/s²")
 }
 
@@ -398,6 +400,8 @@ fn check_hpirc(h: &HpircSpec) -> Check {
     counted("j", "J (search-arm poses per blue apple)", h.j, 100)?;
     counted("k", "K (RRT-Connect iterations per pose)", h.k, 100_000)?;
     counted("pose_samples", "N (pose samples)", h.pose_samples, 1000)?;
+    counted("goals", "goals (approaches tried in turn per apple)", h.goals, 1000)?;
+    counted("views_per_goal", "views per goal", h.views_per_goal, 100)?;
     if h.m > 1000 {
         return Err(issue(&f("m"), format!("m must be at most 1000, got {}", h.m)));
     }
