@@ -829,8 +829,8 @@ const FOLLOW_SAMPLES_PER_M: f64 = 50.0;
 /// Before G commits: G's joints along the whole way from the root's joints, turning in place,
 /// then along each straight edge (the hand turning on the way as `rotation` says), and on into
 /// the apple at the goal's rotation; each IK solution nearest the last, and the arm behind the
-/// hand at every way-point and all along, no joint needing more than its speed limit at the
-/// moves' pace, and `arm_free` passing at every joint state sampled (HPIRC's images vouch for
+/// hand at every way-point and all along, no joint needing more than 90 % of its speed limit at
+/// the moves' pace, and `arm_free` passing at every joint state sampled (HPIRC's images vouch for
 /// the hand only; the oracle checks the whole arm).
 /// Returns the joints at each way-point (the first: the root, turned).
 pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotation: &HandRotation, arm_free: impl Fn(&Arm, &[f64]) -> Result<(), String>) -> Result<Vec<Vec<f64>>, String> {
@@ -895,9 +895,13 @@ pub(super) fn roots_g_can_turn_at(world: &mut World, roots: Vec<Root>, rotation:
     with_hand(world, ArmRole::Grasp, |hand, g| roots.into_iter().zip(joints).filter(|(_, q)| q.as_ref().is_some_and(|q| turn_at_root(hand, g, q, rotation).is_ok())).map(|(r, _)| r).collect())
 }
 
+/// Share of a joint's speed limit a planned move may need at its samples: between them the
+/// speed can be higher (a move of orchard tree 60 planned at 3.1 rad/s needed 3.15 on the way).
+const SPEED_MARGIN: f64 = 0.9;
+
 /// A straight TCP move from `from` to `to` runs at the motion limits' pace (linear, or turning):
-/// the joints `samples` along it (evenly spaced, after `from_q`) must not need more than their
-/// own speed limits at that pace.
+/// the joints `samples` along it (evenly spaced, after `from_q`) must not need more than
+/// [`SPEED_MARGIN`] of their own speed limits at that pace.
 fn within_speed(g: &Arm, from_q: &[f64], samples: &[Vec<f64>], from: &DAffine3, to: &DAffine3) -> Result<(), String> {
     let (distance, angle) = crate::robot::kinematics::pose_error(from, to);
     let pace = (g.limits.linear_speed / distance).min(g.limits.angular_speed / angle);
@@ -909,9 +913,9 @@ fn within_speed(g: &Arm, from_q: &[f64], samples: &[Vec<f64>], from: &DAffine3, 
     for (q, k) in samples.iter().zip(1..) {
         for (i, (a, b)) in q.iter().zip(last).enumerate() {
             let needed = (a - b).abs() * per_sample;
-            if needed > g.tcp.chain.velocities[i] {
+            if needed > SPEED_MARGIN * g.tcp.chain.velocities[i] {
                 let at = from.translation.lerp(to.translation, k as f64 / samples.len() as f64);
-                return Err(format!("the move would turn {} at {needed:.2} rad/s, beyond its limit of {:.2} rad/s, at ({:.3}, {:.3}, {:.3})", g.tcp.chain.joint_names[i], g.tcp.chain.velocities[i], at.x, at.y, at.z));
+                return Err(format!("the move would turn {} at {needed:.2} rad/s, beyond 90 % of its limit of {:.2} rad/s, at ({:.3}, {:.3}, {:.3})", g.tcp.chain.joint_names[i], g.tcp.chain.velocities[i], at.x, at.y, at.z));
             }
         }
         last = q;
