@@ -191,7 +191,8 @@ pub type HandInputs = std::collections::BTreeMap<u64, Vec<crate::world::hand::Ha
 
 /// The hand's moves a recording holds, by the tick that made them.
 pub fn recorded_hand(recording: &crate::replay::Recording) -> HandInputs {
-    use crate::world::hand::{HandAction, HandMove};
+    use crate::sim::HandAction;
+    use crate::world::hand::HandMove;
     #[derive(serde::Deserialize)]
     struct OnApple {
         apple: usize,

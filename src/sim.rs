@@ -279,7 +279,7 @@ pub enum Event {
     Rest { apple: usize, in_bin: bool },
     /// A person's hand in the viewer moved an apple (scene index): `take`, `carry_to` a point,
     /// `let_go` at a velocity, or `knock_off`. Logged before the tick it acts in.
-    Hand { apple: usize, action: crate::world::hand::HandAction },
+    Hand { apple: usize, action: HandAction },
     /// A person's hand in the viewer pushed a branch (scene index) aside: it turned, with all
     /// that grows from it, about its base by `turn` (a unit quaternion, x y z w). Logged before
     /// the tick it acts in.
@@ -293,14 +293,14 @@ pub enum Event {
     HpircView { node: usize, view: usize, goal: Option<usize>, iterations: usize, result: String, trees: crate::planning::hpirc::TreeGrowth },
     /// S drew poses to look at the apple node from (Algorithm 4): how many, how many would see
     /// it, how many S may take, and why the others were refused.
-    HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<crate::fsm::PoseRefused, usize> },
+    HpircDraw { node: usize, drawn: usize, projecting: usize, allowed: usize, refused: std::collections::BTreeMap<PoseRefused, usize> },
     /// S looked from a candidate pose: whether its image shows the apple's near side and how
     /// many of C's position nodes, and so whether the pose is accepted.
     HpircLook { node: usize, apple_seen: bool, nodes_seen: usize, accepted: bool },
     /// HPIRC is done with an apple node.
-    Hpirc { attempt: crate::fsm::Attempt },
+    Hpirc { attempt: Attempt },
     /// The oracle planned for an apple node (once per pass that took it up).
-    Oracle { attempt: crate::fsm::Attempt },
+    Oracle { attempt: Attempt },
     /// An apple node got its outcome.
     Outcome { node: usize, outcome: crate::graph::NodeOutcome },
 }
@@ -313,4 +313,45 @@ impl EventLog {
     pub fn push(&mut self, tick: u64, event: Event) {
         self.0.push(LoggedEvent { tick, event });
     }
+}
+
+/// What HPIRC (or the oracle) did for one apple: the `hpirc` and `oracle` events carry it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Attempt {
+    pub node: usize,
+    pub found: bool,
+    /// Views grown in (poses where RRT-Connect ran) and poses looked from.
+    pub views: usize,
+    pub looks: usize,
+    /// Goals (τb's roots) whose trees were grown, in turn.
+    pub goals: usize,
+    pub iterations: usize,
+    /// Computation, milliseconds of this thread's CPU time (reported, never decided on).
+    pub planning_time_ms: f64,
+}
+
+/// Why S may not take a candidate pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseRefused {
+    /// S's IK has no solution.
+    Unreachable,
+    /// S's links would come near G's.
+    NearGrasp,
+    /// S's links would come near where G goes (its position nodes, its red apples).
+    NearGraspPlaces,
+    /// No frame of S shows the whole move free.
+    NotSeenFree,
+}
+
+/// What a hand did to an apple, as logged and replayed.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HandAction {
+    Take,
+    /// Carry the apple in the hand to this point.
+    CarryTo([f32; 3]),
+    /// Let go, moving at this velocity.
+    LetGo([f32; 3]),
+    KnockOff,
 }

@@ -11,7 +11,8 @@ use pomona::fsm::{HarvestState, Harvester};
 use pomona::graph::NodeOutcome;
 use pomona::metrics::Fate;
 use pomona::sim::{EpisodeStatus, EventLog, Graph, RunOptions};
-use pomona::world::hand::{self, HandAction};
+use pomona::sim::HandAction;
+use pomona::world::hand;
 use pomona::world::{Apple, Harvest};
 
 /// Asks for a hand's move, as the viewer does: the next tick makes it.

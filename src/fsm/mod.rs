@@ -33,7 +33,7 @@ use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::{last_frame, mask_own_geometry};
 pub use oracle::OracleRun;
-pub use search::{Attempt, PoseRefused, ProblemRecord, SearchArm, SearchState, ViewRecord};
+pub use search::{ProblemRecord, SearchArm, SearchState, ViewRecord};
 
 /// G's per-state systems, in `Decide`. Each runs only in its own state, and the state changes
 /// only at the end of a tick, so no two of them run in one tick: their order cannot matter.

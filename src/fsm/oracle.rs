@@ -16,7 +16,7 @@ use glam::{DAffine3, DVec3};
 use petgraph::graph::NodeIndex;
 use rand_chacha::ChaCha8Rng;
 
-use super::search::{Attempt, arm_facts, c_roots, goals_for, join_path, path_joints, roots_g_can_turn_at, sampling_volume, thread_cpu_seconds};
+use super::search::{arm_facts, c_roots, goals_for, join_path, path_joints, roots_g_can_turn_at, sampling_volume, thread_cpu_seconds};
 use super::{Harvester, log, tick};
 use crate::graph::{Certificate, NodeOutcome};
 use crate::planning::free_space::segment_points;
@@ -29,7 +29,7 @@ use crate::scene::ArmRole;
 use crate::scene::layout::{PartKind, Primitive};
 use crate::sensing::raycast::{RayScene, Shape};
 use crate::sensing::{Surface, surfaces};
-use crate::sim::{CurrentScene, Event, Graph, SimRng};
+use crate::sim::{Attempt, CurrentScene, Event, Graph, SimRng};
 use crate::world::{Apple, Fallen, Falling, Held, InBin, WorldPart};
 
 pub(super) fn plugin(app: &mut App) {

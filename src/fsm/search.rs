@@ -33,7 +33,7 @@ use crate::scene::ArmRole;
 use crate::sensing::Capture;
 use crate::sensing::detect::Detection;
 use crate::sensing::camera::Intrinsics;
-use crate::sim::{CurrentScene, Event, Graph, SimClock, SimRng, SimSettings, SimSystems, Strategy};
+use crate::sim::{Attempt, CurrentScene, Event, Graph, PoseRefused, SimClock, SimRng, SimSettings, SimSystems, Strategy};
 
 pub(super) fn plugin(app: &mut App) {
     app.init_state::<SearchState>()
@@ -108,20 +108,6 @@ pub struct ProblemRecord {
     pub hand_balls: Vec<([f64; 3], f64)>,
 }
 
-/// What HPIRC did for one blue apple.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct Attempt {
-    pub node: usize,
-    pub found: bool,
-    /// Views grown in (poses where RRT-Connect ran) and poses looked from.
-    pub views: usize,
-    pub looks: usize,
-    /// Goals (τb's roots) whose trees were grown, in turn.
-    pub goals: usize,
-    pub iterations: usize,
-    /// Computation, milliseconds of this thread's CPU time (reported, never decided on).
-    pub planning_time_ms: f64,
-}
 
 /// S's work: the apple it is connecting, the search so far, the poses still to try.
 #[derive(Resource, Default)]
@@ -402,19 +388,6 @@ fn draw(world: &mut World, target: NodeIndex) -> Vec<DAffine3> {
     out
 }
 
-/// Why S may not take a candidate pose.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PoseRefused {
-    /// S's IK has no solution.
-    Unreachable,
-    /// S's links would come near G's.
-    NearGrasp,
-    /// S's links would come near where G goes (its position nodes, its red apples).
-    NearGraspPlaces,
-    /// No frame of S shows the whole move free.
-    NotSeenFree,
-}
 
 /// S's joints for a camera pose, if S reaches it and may go there (or why not): its links clear
 /// of G's and of G's graph at every sampled joint state of the move, and the move seen free in

@@ -5,12 +5,8 @@ use glam::{DAffine3, DMat3, DVec3};
 
 use super::scan::look_pose;
 use crate::robot::kinematics::ArmKinematics;
+use crate::scene::PREGRASP_STANDOFF_M;
 
-/// How far short of an apple's surface the pre-grasp point is, metres: where G's straight final
-/// approach starts. The planner, the audit's reach test and the tests all use this one value. It
-/// is at least the corridor clearance (the scene validates that), so that the pre-grasp point
-/// itself can pass the free-space check with the apple in front of it.
-pub const PREGRASP_STANDOFF_M: f64 = 0.10;
 
 /// The TCP pose [`PREGRASP_STANDOFF_M`] short of an apple's surface on the horizontal line from
 /// the arm's base, gripper pointing at the apple, rolled by `roll_quarters` × 90° about its axis.

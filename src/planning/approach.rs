@@ -16,7 +16,7 @@ use glam::{DAffine3, DMat3, DVec3};
 
 use super::free_space::{Blocked, DepthView, check_balls, check_visible, segment_points};
 use crate::graph::{Certificate, Corridor};
-use crate::motion::grasp::PREGRASP_STANDOFF_M;
+use crate::scene::PREGRASP_STANDOFF_M;
 use crate::robot::kinematics::{ArmKinematics, HandExtent, link_poses};
 use crate::robot::model::RobotModel;
 

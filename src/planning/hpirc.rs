@@ -16,7 +16,7 @@ use rand::SeedableRng;
 use super::approach::approach_frames;
 use super::free_space::{DepthView, check_visible, segment_points};
 use super::rrt::{Params, Space, Tree, grow};
-use crate::motion::grasp::PREGRASP_STANDOFF_M;
+use crate::scene::PREGRASP_STANDOFF_M;
 use crate::robot::kinematics::Chain;
 use crate::sensing::camera::Intrinsics;
 

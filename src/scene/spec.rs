@@ -32,6 +32,12 @@ pub struct SceneSpec {
     pub hpirc: HpircSpec,
 }
 
+/// How far short of an apple's surface the pre-grasp point is, metres: where G's straight final
+/// approach starts. The planner, the audit's reach test and the tests all use this one value. It
+/// is at least the corridor clearance (the scene validates that), so that the pre-grasp point
+/// itself can pass the free-space check with the apple in front of it.
+pub const PREGRASP_STANDOFF_M: f64 = 0.10;
+
 /// The free-space check every corridor passes (README, "Clear paths").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

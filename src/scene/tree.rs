@@ -18,8 +18,12 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::validate::MAX_LEAVES;
 use super::spec::{AppleSpec, ApplesSpec, BranchSpec, ExplicitTree, LeafSpec, ProceduralApples, TreeParams, TreeSpec};
+
+/// The most apples, branches and leaves a scene may hold (a generated tree is checked too).
+pub const MAX_APPLES: usize = 500;
+pub const MAX_BRANCHES: usize = 20_000;
+pub const MAX_LEAVES: usize = 100_000;
 
 /// Length of an apple's stem, from the branch to the top of the apple, metres.
 pub const STEM_LENGTH: f64 = 0.03;

@@ -8,15 +8,11 @@ use glam::DVec3;
 use super::locate::PathSeg::{self, Field, Index};
 use crate::robot::model::RobotModel;
 use super::spec::*;
-use super::tree::{GeometryError, SceneGeometry, distance_to_segment};
+use super::tree::{GeometryError, MAX_APPLES, MAX_BRANCHES, MAX_LEAVES, SceneGeometry, distance_to_segment};
 
 /// The least distance between two arm bases: a UR5 base is 0.15 m across, with room to move.
 pub const MIN_BASE_SEPARATION_M: f64 = 0.3;
 
-/// The most apples, branches and leaves a scene may hold (a generated tree is checked too).
-pub const MAX_APPLES: usize = 500;
-pub const MAX_BRANCHES: usize = 20_000;
-pub const MAX_LEAVES: usize = 100_000;
 
 /// One thing wrong with a scene.
 #[derive(Debug, Clone, PartialEq)]
@@ -376,7 +372,7 @@ fn check_planning(spec: &SceneSpec, robots: &[RobotModel]) -> Check {
     if !(0.0..=0.05).contains(&p.margin_m) {
         return Err(issue(&f("margin_m"), format!("must be between 0 and 0.05 m, got {}", p.margin_m)));
     }
-    let standoff = crate::motion::grasp::PREGRASP_STANDOFF_M;
+    let standoff = PREGRASP_STANDOFF_M;
     let g = spec.arms.iter().position(|a| a.role == ArmRole::Grasp).expect("arms were checked");
     let model = &robots[g];
     if let Ok(tip) = model.link(spec.arms[g].tcp_link(model)) {

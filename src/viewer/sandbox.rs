@@ -11,7 +11,8 @@ use super::camera::PointerRay;
 use crate::scene::layout::{PartKind, Pose, Primitive};
 use crate::sensing::primitive_shape;
 use crate::sim::CurrentScene;
-use crate::world::hand::{self, HandAction, TreeBends};
+use crate::sim::HandAction;
+use crate::world::hand::{self, TreeBends};
 use crate::world::{Apple, WorldPart};
 
 pub(super) fn plugin(app: &mut App) {

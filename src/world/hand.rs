@@ -21,7 +21,7 @@ use crate::scene::bend::Bends;
 use crate::scene::layout::{PartKind, Pose, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
-use crate::sim::{CurrentScene, Event, EventLog, SimClock, SimSystems};
+use crate::sim::{CurrentScene, Event, EventLog, HandAction, SimClock, SimSystems};
 
 pub(super) fn plugin(app: &mut App) {
     let scene = app.world().resource::<CurrentScene>().0.clone();
@@ -106,17 +106,6 @@ pub struct ByHand {
     pub tick: u64,
 }
 
-/// What a hand did to an apple, as logged and replayed.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum HandAction {
-    Take,
-    /// Carry the apple in the hand to this point.
-    CarryTo([f32; 3]),
-    /// Let go, moving at this velocity.
-    LetGo([f32; 3]),
-    KnockOff,
-}
 
 /// Does `action` to the apple of scene index `apple`.
 fn act(world: &mut World, apple: usize, action: HandAction) -> Result<(), HandRefused> {
