@@ -26,7 +26,7 @@ use crate::graph::{Certificate, Corridor, HpircStage, NodeKind, NodeOutcome, Pro
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free_in, track};
 use crate::planning::free_space::DepthView;
-use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls};
+use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls, turned};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::scene::ArmRole;
@@ -821,7 +821,8 @@ pub(super) fn path_joints(world: &mut World, found: &Found, center: DVec3, rotat
             let n = ((pair[0].distance(pair[1]) * FOLLOW_SAMPLES_PER_M).ceil() as usize).max(1);
             // Into the apple the hand keeps the goal's rotation.
             let into_apple = k + 1 == found.waypoints.len();
-            let turned = |s: f64| if into_apple { rotation.goal } else { rotation.between(pair[0], pair[1], s) };
+            let (ra, rb) = (rotation.at(pair[0]), rotation.at(pair[1]));
+            let turned = |s: f64| if into_apple { rotation.goal } else { turned(ra, rb, s) };
             let poses: Vec<DAffine3> = (1..=n).map(|i| i as f64 / n as f64).map(|s| DAffine3::from_mat3_translation(turned(s), pair[0].lerp(pair[1], s))).collect();
             let along = track(hand, &q, &poses, |qi, pose| forearm_behind_hand(hand, qi, pose)).map_err(|e| e.to_string())?;
             if !into_apple {

@@ -236,17 +236,18 @@ impl HandRotation {
         DMat3::from_quat(DQuat::from_mat3(&self.goal).slerp(DQuat::from_mat3(&self.far), w))
     }
 
-    /// The rotation a fraction `s` along the straight move from `a` to `b`.
-    pub fn between(&self, a: DVec3, b: DVec3, s: f64) -> DMat3 {
-        let (ra, rb) = (self.at(a), self.at(b));
-        if ra == rb || s <= 0.0 {
-            return ra;
-        }
-        if s >= 1.0 {
-            return rb;
-        }
-        DMat3::from_quat(DQuat::from_mat3(&ra).slerp(DQuat::from_mat3(&rb), s))
+}
+
+/// The hand's rotation a fraction `s` of the way from rotation `ra` to `rb`, as a straight TCP
+/// move turns it (slerp), each end exactly. For moves whose ends' rotations are known already.
+pub fn turned(ra: DMat3, rb: DMat3, s: f64) -> DMat3 {
+    if ra == rb || s <= 0.0 {
+        return ra;
     }
+    if s >= 1.0 {
+        return rb;
+    }
+    DMat3::from_quat(DQuat::from_mat3(&ra).slerp(DQuat::from_mat3(&rb), s))
 }
 
 /// RRT-Connect's space for G's hand: TCP positions of G with its hand turned as `rotation`
@@ -293,13 +294,14 @@ impl<F: BallFree> TcpSpace<'_, F> {
 
     /// The states tested along the straight move from `a` to `b`, as (TCP, rotation): spaced so
     /// that no ball of the hand moves more than `step` from one to the next, with the hand
-    /// turning as [`HandRotation::between`] says.
+    /// turning between the ends' rotations ([`turned`]).
     pub fn motion_states(&self, a: DVec3, b: DVec3) -> impl Iterator<Item = (DVec3, DMat3)> + '_ {
-        let angle = DQuat::from_mat3(&self.rotation.at(a)).angle_between(DQuat::from_mat3(&self.rotation.at(b)));
+        let (ra, rb) = (self.rotation.at(a), self.rotation.at(b));
+        let angle = DQuat::from_mat3(&ra).angle_between(DQuat::from_mat3(&rb));
         let n = ((a.distance(b) + angle * self.hand.reach()) / self.step).ceil().max(1.0) as usize;
         (0..=n).map(move |i| {
             let s = i as f64 / n as f64;
-            (a.lerp(b, s), self.rotation.between(a, b, s))
+            (a.lerp(b, s), turned(ra, rb, s))
         })
     }
 
@@ -689,11 +691,11 @@ mod tests {
             last = r;
         }
         // Along a move the hand turns between the ends' rotations; a fixed rotation never turns.
-        assert_eq!(turning.between(far, goal.pregrasp, 0.0), turning.at(far));
-        assert!(DQuat::from_mat3(&turning.between(far, goal.pregrasp, 1.0)).angle_between(DQuat::from_mat3(&goal.rotation)) < 1e-9);
+        assert_eq!(turned(turning.at(far), turning.at(goal.pregrasp), 0.0), turning.at(far));
+        assert!(DQuat::from_mat3(&turned(turning.at(far), turning.at(goal.pregrasp), 1.0)).angle_between(DQuat::from_mat3(&goal.rotation)) < 1e-9);
         let fixed = HandRotation::fixed(goal.rotation);
         assert_eq!(fixed.at(far), goal.rotation);
-        assert_eq!(fixed.between(far, goal.pregrasp, 0.5), goal.rotation);
+        assert_eq!(turned(fixed.at(far), fixed.at(goal.pregrasp), 0.5), goal.rotation);
     }
 
     #[test]
