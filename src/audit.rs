@@ -305,6 +305,9 @@ pub struct AppleTruth {
     pub label: Option<String>,
     /// G can reach a pre-grasp pose in front of it and the grasp there (`reachable_grasp`).
     pub in_reach: bool,
+    /// In reach, and some approach has its pre-grasp point and grasp free of everything hard,
+    /// with an IK solution ([`accessible_apples`](crate::fsm::accessible_apples)).
+    pub accessible: bool,
     /// Its centre lies in the field of view of G's start camera.
     pub in_grasp_start_view: bool,
     /// Share of its disc G's start camera sees (0 outside the view).
@@ -335,6 +338,7 @@ fn compute_ground_truth(world: &mut World) {
             hit_id: surfaces.hit_id(Surface::Part(PartKind::Apple(i))).expect("every apple is a surface"),
         })
         .collect();
+    let accessible = crate::fsm::accessible_apples(world);
     let start = preview(world, ArmRole::Grasp);
     let visible = visible_fractions(&start.frame, &start.world_from_camera, &apples);
     let truth = scene
@@ -346,12 +350,14 @@ fn compute_ground_truth(world: &mut World) {
             index: i,
             label: a.label.clone(),
             in_reach: reachable_grasp(&tcp, &world_from_base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some(),
+            accessible: false,
             in_grasp_start_view: {
                 let c = start.world_from_camera.inverse().transform_point3(a.position).as_vec3();
                 start.frame.intrinsics.project(c).is_some_and(|(u, v)| start.frame.intrinsics.contains(u, v))
             },
             visible_from_grasp_start: visible[i],
         })
+        .map(|t: AppleTruth| AppleTruth { accessible: t.in_reach && accessible[t.index], ..t })
         .collect();
     world.resource_mut::<GroundTruth>().apples = truth;
 }

@@ -20,7 +20,9 @@ use crate::planning::hpirc::{DrawnNode, GraspShell, HandBalls, HandRotation, InI
 use crate::planning::rrt::Params;
 use crate::scene::LoadedScene;
 use crate::sensing::camera::Intrinsics;
-use crate::sensing::output::{camera_json, write_depth_png};
+use crate::scene::LeafRule;
+use crate::sensing::classify::{PixelClass, readings};
+use crate::sensing::output::{camera_json, write_classes_png, write_depth_png};
 use crate::sim::{EpisodeStatus, Graph, RunOptions, Strategy};
 
 /// `problem.json`'s format version.
@@ -88,6 +90,8 @@ pub fn export_hpirc(scene: Arc<LoadedScene>, options: RunOptions, target: Option
         let dir = out.join(name);
         std::fs::create_dir_all(&dir).map_err(|e| file_error(&dir, e))?;
         write_depth_png(&dir.join("depth.png"), &view.capture.frame).map_err(|e| file_error(&dir.join("depth.png"), e))?;
+        let k = &view.capture.frame.intrinsics;
+        write_classes_png(&dir.join("classes.png"), k.width, k.height, &view.capture.classes).map_err(|e| file_error(&dir.join("classes.png"), e))?;
         write_json(&dir.join("camera.json"), &camera_json(&view.capture.frame, &view.capture.world_from_camera, &view.joints))?;
         let edges = |tree: &[DrawnNode]| TreesView::edges(tree).map(|(a, b)| [a, b]).collect::<Vec<_>>();
         trees.push(json!({ "view": name, "start": edges(&view.trees.start), "goal": edges(&view.trees.goal), "result": view.result }));
@@ -151,6 +155,13 @@ struct Problem {
     hand_rotation_far: Option<[[f64; 3]; 3]>,
     hand_balls: Vec<([f64; 3], f64)>,
     views: Vec<String>,
+    /// Absent in exports made before leaves had a rule: every pixel then blocked.
+    #[serde(default = "walls")]
+    leaves: LeafRule,
+}
+
+fn walls() -> LeafRule {
+    LeafRule::Walls
 }
 
 #[derive(Debug, Deserialize)]
@@ -205,7 +216,15 @@ pub fn replan(dir: &Path, view: usize, seeds: std::ops::Range<u64>) -> Result<Re
         return Err(file_error(&dir.join(name).join("camera.json"), "world_from_camera is not a rigid 4 × 4 transform"));
     }
     let intrinsics = Intrinsics { width: camera.width, height: camera.height, fx: camera.fx, fy: camera.fy, cx: camera.cx, cy: camera.cy };
-    let view_data = DepthView { depth: &depth, intrinsics, camera_from_world: world_from_camera.inverse(), min_range: problem.min_range_m, max_range: problem.max_range_m, ignore: None, nearest: None };
+    let classes_path = dir.join(name).join("classes.png");
+    let classes = if classes_path.is_file() { Some(read_classes_png(&classes_path, camera.width, camera.height)?) } else { None };
+    let vouched = classes.as_ref().map(|c| readings(&depth, c, camera.width as usize, problem.max_range_m as f32));
+    let view_data = DepthView {
+        classes: classes.as_deref(),
+        readings: vouched.as_deref(),
+        leaves: problem.leaves,
+        ..DepthView::plain(&depth, intrinsics, world_from_camera.inverse(), problem.min_range_m, problem.max_range_m)
+    };
     let hand = HandBalls { balls: problem.hand_balls.iter().map(|(c, r)| (DVec3::from_array(*c), *r)).collect() };
     let rotation = DMat3::from_cols_array_2d(&problem.hand_rotation).transpose();
     let rotation = match problem.hand_rotation_far {
@@ -237,15 +256,31 @@ pub fn replan(dir: &Path, view: usize, seeds: std::ops::Range<u64>) -> Result<Re
     Ok(Replan { view: name.clone(), runs, success_rate, median_time_ms })
 }
 
+/// A `classes.png` (8-bit grey, the class numbers of `sense`) as classes.
+fn read_classes_png(path: &Path, width: u32, height: u32) -> Result<Vec<PixelClass>, ExportError> {
+    let data = read_grey_png(path, width, height, png::BitDepth::Eight)?;
+    data.iter()
+        .enumerate()
+        .map(|(i, &c)| PixelClass::ALL.get(c as usize).copied().ok_or_else(|| file_error(path, format!("pixel {i} holds class {c}; classes are 0 to {}", PixelClass::ALL.len() - 1))))
+        .collect()
+}
+
 /// A `depth.png` (16-bit grey, millimetres, 0 = no return) as metres.
 fn read_depth_png(path: &Path, width: u32, height: u32) -> Result<Vec<f32>, ExportError> {
+    let data = read_grey_png(path, width, height, png::BitDepth::Sixteen)?;
+    Ok(data.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]]) as f32 / 1000.0).collect())
+}
+
+/// The bytes of a `width` × `height` grey PNG of `bit_depth`, refusing any other.
+fn read_grey_png(path: &Path, width: u32, height: u32, bit_depth: png::BitDepth) -> Result<Vec<u8>, ExportError> {
     let file = std::fs::File::open(path).map_err(|e| file_error(path, e))?;
     let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| file_error(path, e))?;
     let info = reader.info();
-    if (info.width, info.height) != (width, height) || info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Sixteen {
-        return Err(file_error(path, format!("expected a {width} × {height} 16-bit grey image, got {} × {} {:?} {:?}", info.width, info.height, info.color_type, info.bit_depth)));
+    if (info.width, info.height) != (width, height) || info.color_type != png::ColorType::Grayscale || info.bit_depth != bit_depth {
+        let bits = if bit_depth == png::BitDepth::Eight { 8 } else { 16 };
+        return Err(file_error(path, format!("expected a {width} × {height} {bits}-bit grey image, got {} × {} {:?} {:?}", info.width, info.height, info.color_type, info.bit_depth)));
     }
     let mut data = vec![0; reader.output_buffer_size().ok_or_else(|| file_error(path, "image too large"))?];
     reader.next_frame(&mut data).map_err(|e| file_error(path, e))?;
-    Ok(data.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]]) as f32 / 1000.0).collect())
+    Ok(data)
 }

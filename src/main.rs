@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 use pomona::app::{headless_app, run_episode_logged, step_ticks};
 use pomona::sim::{RunOptions, Strategy};
 use pomona::robot::Arm;
-use pomona::scene::ArmRole;
+use pomona::scene::{ArmRole, LeafRule};
 use pomona::scene::{LoadedScene, SceneError, default_assets_dir, load_scene};
 
 /// Two UR5 arms harvest apples from a tree, cooperating through a graph of apples and clear paths
@@ -79,6 +79,9 @@ struct EpisodeArgs {
     /// End the episode after this many simulated seconds (default: the scene's `max_sim_time_s`).
     #[arg(long, value_name = "SECONDS")]
     max_sim_time: Option<f64>,
+    /// How the free-space check counts leaves (default: the scene's `planning.leaves`, `soft`).
+    #[arg(long, value_enum)]
+    leaves: Option<LeafRule>,
 }
 
 impl EpisodeArgs {
@@ -187,6 +190,9 @@ enum Command {
         /// Strategies, comma separated.
         #[arg(long, value_delimiter = ',', value_enum, default_value = "hpirc,grasp-only")]
         strategies: Vec<Strategy>,
+        /// Leaf rules of the free-space check, comma separated: each strategy runs with each.
+        #[arg(long, value_delimiter = ',', value_enum, default_value = "soft")]
+        leaves: Vec<LeafRule>,
         /// Episodes run at once (default: the machine's cores).
         #[arg(long)]
         jobs: Option<usize>,
@@ -379,7 +385,7 @@ fn main() -> ExitCode {
         scene: PathBuf::from("scenes/lab.ron"),
         from: 0.0,
         window: WindowArgs { screenshot: None, frames: 60, size: (1280, 800), quality: Quality::High, look_through: None, overlays: None },
-        episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None },
+        episode: EpisodeArgs { seed: None, strategy: Strategy::Hpirc, tree_seed: None, max_sim_time: None, leaves: None },
     });
     match execute(command) {
         Ok(code) => code,
@@ -394,13 +400,16 @@ fn load(path: &Path) -> Result<Arc<LoadedScene>, Failure> {
     Ok(Arc::new(load_scene(path, &default_assets_dir())?))
 }
 
-/// The scene an episode runs: the file, with `--tree-seed` applied.
+/// The scene an episode runs: the file, with `--tree-seed` and `--leaves` applied.
 fn load_episode(path: &Path, episode: &EpisodeArgs) -> Result<Arc<LoadedScene>, Failure> {
-    let scene = load(path)?;
-    match episode.tree_seed {
-        None => Ok(scene),
-        Some(seed) => Ok(Arc::new(scene.with_tree_seed(seed)?)),
+    let mut scene = load(path)?;
+    if let Some(seed) = episode.tree_seed {
+        scene = Arc::new(scene.with_tree_seed(seed)?);
     }
+    if let Some(leaves) = episode.leaves {
+        scene = Arc::new(scene.with_leaves(leaves));
+    }
+    Ok(scene)
 }
 
 fn execute(command: Command) -> Result<ExitCode, Failure> {
@@ -429,7 +438,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
         Command::Replay { file, verify: true, .. } => verify_replay(&file),
         Command::Replay { file, at, window, .. } => play_replay(&file, at, ViewRequest::window(window)),
         Command::Bench { merge: Some(BenchCommand::Merge { dirs, out }), .. } => bench_merge(&dirs, &out),
-        Command::Bench { merge: None, scenes, seeds, strategies, jobs, max_sim_time, shard, out } => {
+        Command::Bench { merge: None, scenes, seeds, strategies, leaves, jobs, max_sim_time, shard, out } => {
             let Some(out) = out.filter(|_| !scenes.is_empty()) else {
                 return Err(Failure { message: "pomona bench needs --scenes LIST and --out DIR (or: pomona bench merge DIR... --out DIR)".into(), status: 2 });
             };
@@ -437,7 +446,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
                 None => pomona::bench::Shard::WHOLE,
                 Some(text) => pomona::bench::Shard::parse(&text, |k| std::env::var(k).ok()).map_err(|message| Failure { message, status: 2 })?,
             };
-            bench(&scenes, seeds, &strategies, jobs, max_sim_time, shard, &out)
+            bench(&scenes, seeds, &strategies, &leaves, jobs, max_sim_time, shard, &out)
         }
         Command::Hpirc { replan: Some(HpircCommand::Replan { dir, view, seeds, json }), .. } => hpirc_replan(&dir, view, seeds, json),
         Command::Hpirc { replan: None, scene, target, out, episode } => {
@@ -477,9 +486,10 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
 
 /// `pomona bench`: every episode (of the shard), in parallel, with a progress bar and an ETA on
 /// stderr, into the output folder.
-fn bench(scenes: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], jobs: Option<usize>, max_sim_time: Option<f64>, shard: pomona::bench::Shard, out: &Path) -> Result<ExitCode, Failure> {
+#[allow(clippy::too_many_arguments)]
+fn bench(scenes: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], leaves: &[LeafRule], jobs: Option<usize>, max_sim_time: Option<f64>, shard: pomona::bench::Shard, out: &Path) -> Result<ExitCode, Failure> {
     use pomona::bench::{Row, episodes, run, write_outputs};
-    let (manifest, list) = episodes(scenes, seeds, strategies, max_sim_time, shard).map_err(bench_failure)?;
+    let (manifest, list) = episodes(scenes, seeds, strategies, leaves, max_sim_time, shard).map_err(bench_failure)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let started = std::time::Instant::now();
     let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(list.len() as u64) } else { indicatif::ProgressBar::hidden() };
@@ -570,11 +580,13 @@ fn sense(scene: Arc<LoadedScene>, role: ArmRole, joints: Option<Vec<f64>>, noise
     output::write_depth_png(&out.join("depth.png"), &capture.frame).map_err(|e| io_failure(&out.join("depth.png"), e))?;
     output::write_color_png(&out.join("color.png"), &capture.frame).map_err(|e| io_failure(&out.join("color.png"), e))?;
     output::write_detections_png(&out.join("detections.png"), &capture.frame, &capture.world_from_camera, &capture.detections).map_err(|e| io_failure(&out.join("detections.png"), e))?;
+    let k = &capture.frame.intrinsics;
+    output::write_classes_png(&out.join("classes.png"), k.width, k.height, &capture.classes).map_err(|e| io_failure(&out.join("classes.png"), e))?;
+    output::write_classes_color_png(&out.join("classes_color.png"), k.width, k.height, &capture.classes).map_err(|e| io_failure(&out.join("classes_color.png"), e))?;
     write_json("camera.json", &output::camera_json(&capture.frame, &capture.world_from_camera, &joints))?;
     write_json("colliders.json", &surfaces(app.world_mut()).to_json())?;
     write_json("detections.json", &serde_json::to_value(&capture.detections).expect("detections serialise"))?;
-    let k = &capture.frame.intrinsics;
-    println!("wrote depth.png, color.png, camera.json, colliders.json, detections.json and detections.png to {}", out.display());
+    println!("wrote depth.png, color.png, classes.png, classes_color.png, camera.json, colliders.json, detections.json and detections.png to {}", out.display());
     println!("{} apple(s) detected by the {} camera ({}x{})", capture.detections.len(), role.name(), k.width, k.height);
     if repeat > 1 {
         let per_frame = render_s / repeat as f64;

@@ -138,7 +138,7 @@ fn sense_writes_the_frame_files() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("Mrays/s"), "{stdout}");
-    for name in ["depth.png", "color.png", "camera.json", "colliders.json", "detections.json", "detections.png"] {
+    for name in ["depth.png", "color.png", "classes.png", "classes_color.png", "camera.json", "colliders.json", "detections.json", "detections.png"] {
         assert!(out_dir.join(name).is_file(), "{name} missing");
     }
     let camera: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("camera.json")).unwrap()).unwrap();
@@ -170,10 +170,10 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     let dir = std::env::temp_dir().join(format!("pomona-hpirc-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out_arg = dir.to_str().unwrap();
-    // At the lab's own seed G certifies all four apples itself, from every open side; at seed 7
-    // its images show no way to D, and S joins D; the export runs the whole episode to D's
-    // attempt (README, "HPIRC").
-    let out = pomona(&["hpirc", "scenes/lab.ron", "--seed", "7", "--target", "D", "--out", out_arg]);
+    // At the lab's own seed G certifies all four apples itself, from every open side; with
+    // leaves as walls, at seed 7 its images show no way to D, and S joins D; the export runs the
+    // whole episode to D's attempt (README, "HPIRC").
+    let out = pomona(&["hpirc", "scenes/lab.ron", "--seed", "7", "--leaves", "walls", "--target", "D", "--out", out_arg]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let problem: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("problem.json")).unwrap()).unwrap();
     for key in ["version", "starts", "goal", "bounds_h", "epsilon_m", "clearance_m", "check_step_m", "min_range_m", "max_range_m", "grasp_shell", "iterations_per_view", "views"] {
@@ -182,7 +182,7 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     let views = problem["views"].as_array().unwrap();
     assert!(!views.is_empty());
     for v in views {
-        for file in ["depth.png", "camera.json"] {
+        for file in ["depth.png", "classes.png", "camera.json"] {
             assert!(dir.join(v.as_str().unwrap()).join(file).is_file(), "{v} has no {file}");
         }
     }

@@ -10,7 +10,7 @@ use pomona::app::{headless_app, run_episode, step_ticks};
 use pomona::sim::{EpisodeStatus, RunOptions, Strategy};
 use pomona::fsm::{HarvestState, Harvester};
 use pomona::metrics::{Fate, Outcome};
-use pomona::scene::{default_assets_dir, load_scene_str};
+use pomona::scene::{LeafRule, default_assets_dir, load_scene_str};
 use pomona::world::Apple;
 
 use HarvestState::*;
@@ -36,9 +36,11 @@ fn has_transition(history: &[HarvestState], from: HarvestState, to: HarvestState
 
 #[test]
 fn lab_grasp_only_picks_what_g_certifies_and_leaves_d_outside_c_where_its_images_show_no_way() {
-    // At seed 8 G certifies A, B and C from its own images (C from a vantage look under the
-    // curtain) but no image of its shows a way to D (at the lab's own seed it certifies all four).
-    let mut app = headless_app(common::scene("scenes/lab.ron"), RunOptions { seed: Some(8), ..grasp_only() });
+    // With leaves as walls (the paper's check), at seed 7 G certifies A, B and C from its own
+    // images (C from a vantage look under the curtain) but no image of its shows a way to D.
+    // (With soft leaves, at every seed from 0 to 40, it certifies all four.)
+    let scene = Arc::new(common::scene("scenes/lab.ron").with_leaves(LeafRule::Walls));
+    let mut app = headless_app(scene, RunOptions { seed: Some(7), ..grasp_only() });
     let history = run_to_end(&mut app);
     for (from, to) in [
         (Initialize, SimpleScan),
@@ -116,10 +118,11 @@ fn two_runs_with_the_same_seed_report_the_same() {
 
 #[test]
 fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
-    // At the lab's own seed G certifies all four apples itself; at seed 7 HPIRC joins D from
-    // S's images; paper_sim's B G reaches itself (README, "HPIRC").
-    for (path, seed, joined) in [("scenes/lab.ron", None, 0), ("scenes/lab.ron", Some(7), 1), ("scenes/paper_sim.ron", None, 0)] {
-        let report = run_episode(common::scene(path), RunOptions { seed, ..Default::default() }, |_| {});
+    // At the lab's own seed G certifies all four apples itself; with leaves as walls (the
+    // paper's check), at seed 7 HPIRC joins D from S's images; paper_sim's B G reaches itself
+    // (README, "HPIRC").
+    for (path, seed, leaves, joined) in [("scenes/lab.ron", None, LeafRule::Soft, 0), ("scenes/lab.ron", Some(7), LeafRule::Walls, 1), ("scenes/paper_sim.ron", None, LeafRule::Soft, 0)] {
+        let report = run_episode(Arc::new(common::scene(path).with_leaves(leaves)), RunOptions { seed, ..Default::default() }, |_| {});
         assert_eq!(report.strategy, "hpirc");
         assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
         assert_eq!(report.outcome, Outcome::Harvested, "{path}");
@@ -137,24 +140,32 @@ fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
 
 #[test]
 fn hpirc_g_frames_joins_an_apple_whose_grasp_g_saw_free_and_says_so_in_its_certificate() {
-    // Orchard tree 0 (at seed 0, as the bench runs it): the paper's HPIRC, on S's image alone,
-    // joins nothing there; with G's kept frames as further evidence for the grasp into the apple
-    // it joins two, and G picks them without touching wood.
-    let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(0).unwrap());
-    let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(0), strategy: Some(strategy), ..Default::default() }, false, |_| {});
-    let vouched_by_g = |run: &pomona::app::EpisodeRun| {
-        run.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Edge { kind: "visibility", provenance, .. } if provenance.contains("with G's frames"))).count()
-    };
-    let plain = with(Strategy::Hpirc);
-    assert_eq!(vouched_by_g(&plain), 0, "the paper's HPIRC certifies with S's image alone");
-    let g_frames = with(Strategy::HpircGFrames);
-    assert_eq!(g_frames.report.strategy, "hpirc-g-frames");
-    assert!(vouched_by_g(&g_frames) >= 1, "{:?}", g_frames.report.apples);
-    assert!(g_frames.report.hpirc_successes > plain.report.hpirc_successes, "{:?} vs {:?}", g_frames.report.hpirc_successes, plain.report.hpirc_successes);
-    assert!(g_frames.report.apples_picked > plain.report.apples_picked);
-    for run in [&plain, &g_frames] {
-        assert_eq!(run.report.collisions, Some(0), "{}: {:?}", run.report.strategy, run.report.contacts);
+    // Orchard trees 2 and 7 (each at its own seed, as the bench runs them): HPIRC's grasp into
+    // the apple certified in S's image (with its witnesses for what that image hides) joins one
+    // apple in all; with G's kept frames as further evidence for the grasp it joins three, and G
+    // picks more, without touching wood. Two trees, not one: on most trees the two tie.
+    let (mut plain_joined, mut g_joined, mut plain_picked, mut g_picked) = (0, 0, 0, 0);
+    for tree in [2, 7] {
+        let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(tree).unwrap());
+        let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(tree), strategy: Some(strategy), ..Default::default() }, false, |_| {});
+        let vouched_by_g = |run: &pomona::app::EpisodeRun| {
+            run.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Edge { kind: "visibility", provenance, .. } if provenance.contains("with G's frames"))).count()
+        };
+        let plain = with(Strategy::Hpirc);
+        assert_eq!(vouched_by_g(&plain), 0, "tree {tree}: HPIRC's certificates name S's image only");
+        let g_frames = with(Strategy::HpircGFrames);
+        assert_eq!(g_frames.report.strategy, "hpirc-g-frames");
+        assert!(vouched_by_g(&g_frames) >= 1, "tree {tree}: {:?}", g_frames.report.apples);
+        for run in [&plain, &g_frames] {
+            assert_eq!(run.report.collisions, Some(0), "tree {tree}, {}: {:?}", run.report.strategy, run.report.contacts);
+        }
+        plain_joined += plain.report.hpirc_successes.unwrap();
+        g_joined += g_frames.report.hpirc_successes.unwrap();
+        plain_picked += plain.report.apples_picked.unwrap();
+        g_picked += g_frames.report.apples_picked.unwrap();
     }
+    assert!(g_joined > plain_joined, "joined {g_joined} vs {plain_joined}");
+    assert!(g_picked > plain_picked, "picked {g_picked} vs {plain_picked}");
 }
 
 #[test]

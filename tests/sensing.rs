@@ -115,3 +115,39 @@ fn detection_meets_the_accuracy_targets_with_and_without_noise() {
         assert!(score.median_radius_error() < 0.15, "median radius error {}", score.median_radius_error());
     }
 }
+
+/// Pixel classes from the image alone against the renderer's hit channel: 24 views of six
+/// orchard trees (both arms, four scan poses each), noise on. Prints the confusion matrix
+/// (the README's) and holds the classifier to it: a hard surface is almost never called a leaf
+/// or sky (the one error that could let a plan through wood), and most leaves are found.
+#[test]
+fn pixel_classes_match_the_hit_channel_on_orchard_views() {
+    use pomona::sensing::classify::{Confusion, PixelClass};
+    let mut confusion = Confusion::default();
+    let mut views = 0;
+    for tree in 0..6 {
+        let scene = std::sync::Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(tree).unwrap());
+        let mut app = headless_app(scene, RunOptions::default());
+        step_ticks(&mut app, 1);
+        for role in [ArmRole::Grasp, ArmRole::Search] {
+            let configurations = scan_configurations(&mut app, role);
+            let step = (configurations.len() / 2).max(1);
+            for q in configurations.iter().step_by(step).take(2) {
+                arm_mut(&mut app, role).set_joints(q).unwrap();
+                step_ticks(&mut app, 1);
+                let shot = capture(app.world_mut(), role, Some(true));
+                confusion.add(&shot.frame, &shot.classes, &surfaces(app.world_mut()));
+                views += 1;
+            }
+        }
+    }
+    println!("{views} views, noise on:\n{}", confusion.to_markdown());
+    println!("hard pixels called leaf or sky: {:.4} %", 100.0 * confusion.hard_called_soft());
+    assert!(views >= 20, "only {views} views");
+    assert!(confusion.total(PixelClass::Leaf) > 100_000 && confusion.total(PixelClass::Wood) > 20_000, "too few leaf or wood pixels to judge");
+    assert!(confusion.hard_called_soft() < 0.001, "{:.4} % of hard pixels called soft", 100.0 * confusion.hard_called_soft());
+    assert!(confusion.rate(PixelClass::Leaf, PixelClass::Leaf) > 0.95, "leaf recall {}", confusion.rate(PixelClass::Leaf, PixelClass::Leaf));
+    assert!(confusion.rate(PixelClass::Wood, PixelClass::Wood) > 0.9, "wood recall {}", confusion.rate(PixelClass::Wood, PixelClass::Wood));
+    assert!(confusion.rate(PixelClass::Apple, PixelClass::Apple) > 0.9, "apple recall {}", confusion.rate(PixelClass::Apple, PixelClass::Apple));
+    assert!(confusion.rate(PixelClass::Sky, PixelClass::Sky) > 0.99, "sky recall {}", confusion.rate(PixelClass::Sky, PixelClass::Sky));
+}

@@ -79,11 +79,12 @@ fn path_magenta(pixels: &[[u8; 3]]) -> usize {
 
 #[test]
 fn mid_harvest_the_viewer_draws_the_path_hpirc_found_and_the_control_panel() {
-    // The lab at seed 7 (at its own seed G certifies all four apples itself): S's trees join D,
-    // which G's images show no way to, at t = 39.5 s; at 45 s they and the path are drawn.
+    // The lab at seed 7 with leaves as walls (with soft leaves G certifies all four apples
+    // itself): S's trees join D, which G's images show no way to, at t = 39.5 s; at 45 s they
+    // and the path are drawn.
     let size = (960, 600);
-    let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--seed", "7", "--quality", "low"], size);
-    let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--seed", "7", "--quality", "low", "--from", "45"], size);
+    let start = screenshot_sized("view-start", &["view", "scenes/lab.ron", "--seed", "7", "--leaves", "walls", "--quality", "low"], size);
+    let middle = screenshot_sized("view-45s", &["view", "scenes/lab.ron", "--seed", "7", "--leaves", "walls", "--quality", "low", "--from", "45"], size);
     // D's path is short (a few way-points, a quarter of a metre near G's hand): some tens of pixels.
     assert!(path_magenta(&middle) > 30 + path_magenta(&start), "magenta: {} at the start, {} at 45 s", path_magenta(&start), path_magenta(&middle));
     // The control panel: egui's dark window, bottom left.

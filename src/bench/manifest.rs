@@ -67,6 +67,10 @@ pub struct Inputs {
     pub scenes: Vec<SceneInput>,
     pub seeds: [u64; 2],
     pub strategies: Vec<String>,
+    /// The free-space check's leaf rules run (empty in manifests written before there was a
+    /// choice: the scenes' own).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub leaves: Vec<String>,
     pub max_sim_time_s: Option<f64>,
     /// Episodes over all shards.
     pub episodes: usize,
@@ -103,7 +107,7 @@ pub fn merge<R: Clone>(shards: Vec<(String, Manifest, Vec<R>)>) -> Result<(Manif
             return Err(format!("{name}: made by pomona {}, but {first_name} by {}", manifest.version, first.version));
         }
         if manifest.inputs != first.inputs {
-            return Err(format!("{name}: made from other inputs (scenes, seeds, strategies or time limit) than {first_name}"));
+            return Err(format!("{name}: made from other inputs (scenes, seeds, strategies, leaf rules or time limit) than {first_name}"));
         }
         if manifest.shard.count != first.shard.count {
             return Err(format!("{name}: shard {}/{} of a split other than {first_name}'s ({} shards)", manifest.shard.index, manifest.shard.count, first.shard.count));
@@ -155,7 +159,7 @@ mod tests {
     }
 
     fn manifest(index: usize, count: usize) -> Manifest {
-        let inputs = Inputs { scenes: vec![SceneInput { path: "a.ron".into(), digest: digest(b"a") }], seeds: [0, 5], strategies: vec!["hpirc".into()], max_sim_time_s: None, episodes: 5 };
+        let inputs = Inputs { scenes: vec![SceneInput { path: "a.ron".into(), digest: digest(b"a") }], seeds: [0, 5], strategies: vec!["hpirc".into()], leaves: vec!["soft".into()], max_sim_time_s: None, episodes: 5 };
         let shard = Shard { index, count };
         Manifest { format: FORMAT, version: "v".into(), episodes: shard.indices(5), inputs, shard }
     }

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::app::run_episode;
 use crate::metrics::RunReport;
-use crate::scene::{ApplesSpec, TreeSpec};
+use crate::scene::{ApplesSpec, LeafRule, TreeSpec};
 use crate::scene::{LoadedScene, SceneError, default_assets_dir, load_scene};
 use crate::sim::{RunOptions, Strategy};
 
@@ -64,10 +64,11 @@ pub fn scene_paths(pattern: &str) -> Result<Vec<PathBuf>, BenchError> {
     Ok(found)
 }
 
-/// Every (scene, seed, strategy) episode, in that order, and the manifest of `shard`'s slice of
-/// them, which is the list returned. Seed N is run as `--seed N --tree-seed N`: it varies the
-/// sensor noise, and the tree and its apples where the scene is procedural.
-pub fn episodes(patterns: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], max_sim_time_s: Option<f64>, shard: Shard) -> Result<(Manifest, Vec<Episode>), BenchError> {
+/// Every (scene, seed, leaf rule, strategy) episode, in that order, and the manifest of
+/// `shard`'s slice of them, which is the list returned. Seed N is run as `--seed N --tree-seed
+/// N`: it varies the sensor noise, and the tree and its apples where the scene is procedural.
+/// Each leaf rule is run as `--leaves`.
+pub fn episodes(patterns: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy], leaves: &[LeafRule], max_sim_time_s: Option<f64>, shard: Shard) -> Result<(Manifest, Vec<Episode>), BenchError> {
     let mut all = Vec::new();
     let mut scenes = Vec::new();
     for pattern in patterns {
@@ -78,8 +79,11 @@ pub fn episodes(patterns: &[String], seeds: std::ops::Range<u64>, strategies: &[
             let procedural = matches!(scene.spec.tree, TreeSpec::Procedural(_)) || matches!(scene.spec.apples, ApplesSpec::Procedural(_));
             for seed in seeds.clone() {
                 let seeded = if procedural { Arc::new(scene.with_tree_seed(seed)?) } else { scene.clone() };
-                for &strategy in strategies {
-                    all.push(Episode { scene: seeded.clone(), seed, strategy });
+                for &rule in leaves {
+                    let ruled = Arc::new(seeded.with_leaves(rule));
+                    for &strategy in strategies {
+                        all.push(Episode { scene: ruled.clone(), seed, strategy });
+                    }
                 }
             }
         }
@@ -88,6 +92,7 @@ pub fn episodes(patterns: &[String], seeds: std::ops::Range<u64>, strategies: &[
         scenes,
         seeds: [seeds.start, seeds.end],
         strategies: strategies.iter().map(|s| s.name().to_owned()).collect(),
+        leaves: leaves.iter().map(|l| l.name().to_owned()).collect(),
         max_sim_time_s,
         episodes: all.len(),
     };

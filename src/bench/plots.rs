@@ -105,14 +105,21 @@ fn encode_png(rgb: &[u8]) -> Result<Vec<u8>, String> {
     Ok(bytes)
 }
 
-/// A strategy's colour, the same in every plot.
-fn colour(strategy: &str) -> RGBColor {
-    match strategy {
+/// A strategy's colour, the same in every plot (by [`Summary::label`]): with leaves as walls,
+/// paler.
+fn colour(label: &str) -> RGBColor {
+    let (strategy, walls) = match label.split_once(", ") {
+        Some((strategy, _)) => (strategy, true),
+        None => (label, false),
+    };
+    let RGBColor(r, g, b) = match strategy {
         "hpirc" => RGBColor(230, 120, 20),
         "hpirc-g-frames" => RGBColor(170, 40, 110),
         "grasp-only" => RGBColor(40, 100, 190),
         _ => RGBColor(90, 160, 60),
-    }
+    };
+    let pale = |c: u8| if walls { ((c as u16 + 2 * 255) / 3) as u8 } else { c };
+    RGBColor(pale(r), pale(g), pale(b))
 }
 
 /// "orchard": the scene's file stem.
@@ -120,9 +127,9 @@ fn scene_name(s: &Summary) -> String {
     std::path::Path::new(&s.scene).file_stem().and_then(|n| n.to_str()).unwrap_or(&s.scene).to_owned()
 }
 
-/// "orchard / hpirc": the scene's file stem and the strategy.
+/// "orchard / hpirc": the scene's file stem and the strategy's label.
 fn group_name(s: &Summary) -> String {
-    format!("{} / {}", scene_name(s), s.strategy)
+    format!("{} / {}", scene_name(s), s.label())
 }
 
 fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summaries: &[Summary], rows: &[Row]) -> Result<(), String> {
@@ -130,29 +137,29 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
     area.fill(&WHITE).map_err(e)?;
     match chart {
         Chart::HarvestRate => {
-            let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
+            let bars: Vec<(String, String, f64, [f64; 2])> = summaries
                 .iter()
-                .filter_map(|s| Some((scene_name(s), s.strategy.as_str(), s.harvest_rate.rate?, s.harvest_rate.ci95?)))
+                .filter_map(|s| Some((scene_name(s), s.label(), s.harvest_rate.rate?, s.harvest_rate.ci95?)))
                 .collect();
             // Headroom above 1 keeps the legend (up to four strategies) clear of the bars.
             bar_chart(area, chart.title(), "picked / in reach", 1.55, &bars, &[]).map_err(e)
         }
         Chart::CycleTime => {
-            let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
+            let bars: Vec<(String, String, f64, [f64; 2])> = summaries
                 .iter()
-                .filter_map(|s| Some((scene_name(s), s.strategy.as_str(), s.cycle_time_s.median?, [s.cycle_time_s.median?, s.cycle_time_s.p95?])))
+                .filter_map(|s| Some((scene_name(s), s.label(), s.cycle_time_s.median?, [s.cycle_time_s.median?, s.cycle_time_s.p95?])))
                 .collect();
             let top = bars.iter().map(|b| b.3[1]).chain(PUBLISHED_CYCLE_TIMES.iter().map(|p| p.seconds)).fold(1.0, f64::max) * 1.4;
             let marks: Vec<(String, f64)> = PUBLISHED_CYCLE_TIMES.iter().map(|p| (format!("{}: {} s (field)", p.robot, p.seconds), p.seconds)).collect();
             bar_chart(area, chart.title(), "simulated s per apple", top, &bars, &marks).map_err(e)
         }
         Chart::PathCost => {
-            let bars: Vec<(String, &str, f64, [f64; 2])> = summaries
+            let bars: Vec<(String, String, f64, [f64; 2])> = summaries
                 .iter()
                 .filter(|s| s.strategy != "oracle")
                 .filter_map(|s| {
                     let p = s.path_vs_oracle.as_ref()?;
-                    Some((scene_name(s), s.strategy.as_str(), p.median?, [p.median?, p.p95?]))
+                    Some((scene_name(s), s.label(), p.median?, [p.median?, p.p95?]))
                 })
                 .collect();
             let top = bars.iter().map(|b| b.3[1]).fold(1.0, f64::max) * 1.3;
@@ -164,12 +171,12 @@ fn draw<DB: DrawingBackend>(chart: Chart, area: &DrawingArea<DB, Shift>, summari
             for s in summaries.iter().filter(|s| s.planning_time_ms.n > 0) {
                 let mut times: Vec<f64> = rows
                     .iter()
-                    .filter(|r| r.scene == s.scene && r.strategy == s.strategy)
+                    .filter(|r| r.scene == s.scene && r.strategy == s.strategy && r.leaves == s.leaves)
                     .flat_map(|r| r.planning_time_ms.split(';').filter_map(|t| t.parse::<f64>().ok()))
                     .map(|t| t.max(0.01))
                     .collect();
                 times.sort_by(f64::total_cmp);
-                curves.push((group_name(s), s.strategy.clone(), times));
+                curves.push((group_name(s), s.label(), times));
             }
             let max = curves.iter().filter_map(|c| c.2.last().copied()).fold(1.0, f64::max) * 1.5;
             let min = curves.iter().filter_map(|c| c.2.first().copied()).fold(max, f64::min).max(0.01) / 1.5;
@@ -280,7 +287,7 @@ fn bar_chart<DB: DrawingBackend>(
     title: &str,
     y_desc: &str,
     top: f64,
-    bars: &[(String, &str, f64, [f64; 2])],
+    bars: &[(String, String, f64, [f64; 2])],
     marks: &[(String, f64)],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let n = bars.len().max(1) as u32;
@@ -326,8 +333,8 @@ fn bar_chart<DB: DrawingBackend>(
     }
     let mut strategies: Vec<&str> = Vec::new();
     for b in bars {
-        if !strategies.contains(&b.1) {
-            strategies.push(b.1);
+        if !strategies.contains(&b.1.as_str()) {
+            strategies.push(&b.1);
         }
     }
     for strategy in &strategies {
@@ -350,9 +357,12 @@ mod tests {
     fn summary(strategy: &str, picked: u64, times: usize) -> Summary {
         Summary {
             strategy: strategy.into(),
+            leaves: "soft".into(),
             scene: "scenes/lab.ron".into(),
             episodes: 4,
             harvest_rate: Rate::new(picked, 16),
+            accessible_harvest_rate: Rate::new(picked, 16),
+            accessible_share: Rate::new(16, 16),
             coverage: Rate::new(16, 16),
             in_reach_whereabouts: [("picked", picked), ("hpirc_failed.no_goal", 16 - picked)].iter().filter(|(_, n)| *n > 0).map(|&(k, n)| (k.parse().unwrap(), n)).collect(),
             search_frames_per_episode: 0.0,

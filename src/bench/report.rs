@@ -77,7 +77,7 @@ fn whereabouts_table(md: &mut String, summaries: &[Summary]) {
                 None => "0".to_owned(),
             })
             .collect();
-        let _ = writeln!(md, "| `{}` | {} | {total} | {} |", s.scene, s.strategy, cells.join(" | "));
+        let _ = writeln!(md, "| `{}` | {} | {total} | {} |", s.scene, s.label(), cells.join(" | "));
     }
     let _ = writeln!(md);
 }
@@ -90,26 +90,29 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
     let scenes: Vec<String> = inputs.scenes.iter().map(|s| format!("`{}`", s.path)).collect();
     let _ = writeln!(
         md,
-        "{} episodes: scenes {}, seeds {}..{} (seed N runs as `--seed N --tree-seed N`), strategies {}; pomona {}.\n",
+        "{} episodes: scenes {}, seeds {}..{} (seed N runs as `--seed N --tree-seed N`), strategies {}, leaves {}; pomona {}.\n",
         inputs.episodes,
         scenes.join(", "),
         inputs.seeds[0],
         inputs.seeds[1],
         inputs.strategies.join(", "),
+        if inputs.leaves.is_empty() { "as the scenes say".to_owned() } else { inputs.leaves.join(", ") },
         manifest.version
     );
     let _ = writeln!(md, "Rates are pooled over the episodes, with 95 % Wilson score intervals. Times are simulated seconds, except planning (CPU milliseconds) and wall time.\n");
     let _ = writeln!(md, "Path per apple is G's TCP path per picked apple over the oracle's on the same scene and seed (median / p95, over the episodes where both picked some).\n");
-    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | path per apple vs oracle | G wood contacts per episode | pick attempts touching wood | cycle s median / p95 | wall s per episode |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | accessible / in reach | picked / accessible | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | path per apple vs oracle | G wood contacts per episode | pick attempts touching wood | cycle s median / p95 | wall s per episode |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for s in summaries {
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
             s.scene,
-            s.strategy,
+            s.label(),
             s.episodes,
             rate(&s.harvest_rate),
+            rate(&s.accessible_share),
+            rate(&s.accessible_harvest_rate),
             rate(&s.coverage),
             s.hpirc_success_rate.as_ref().map_or_else(|| "—".to_owned(), rate),
             spread(&s.planning_time_ms, 1),

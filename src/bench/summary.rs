@@ -32,6 +32,10 @@ mod packed_counts {
     }
 }
 
+fn leaves_as_walls() -> String {
+    "walls".into()
+}
+
 /// One episode, as a row of `results.csv`. Wall and CPU times (`wall_*`, `planning_time_ms`) are
 /// the only columns that differ between runs of the same inputs.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -39,9 +43,18 @@ pub struct Row {
     pub scene: String,
     pub seed: u64,
     pub strategy: String,
+    /// The free-space check's leaf rule (`walls` in results written before there was a choice).
+    #[serde(default = "leaves_as_walls")]
+    pub leaves: String,
     pub outcome: String,
     pub apples_total: usize,
     pub apples_in_reach: usize,
+    /// Apples in reach with a hard-free approach, and of those the ones picked (0 in results
+    /// written before they were counted).
+    #[serde(default)]
+    pub apples_accessible: usize,
+    #[serde(default)]
+    pub apples_accessible_picked: usize,
     pub apples_picked: usize,
     pub apples_detected_red: usize,
     pub apples_detected_blue: usize,
@@ -104,9 +117,12 @@ impl Row {
             scene: r.scene.clone(),
             seed: r.seed,
             strategy: r.strategy.clone(),
+            leaves: r.leaves.clone(),
             outcome: r.outcome.name().to_owned(),
             apples_total: r.apples_total,
             apples_in_reach: r.apples_in_reach.unwrap_or(0),
+            apples_accessible: r.apples_accessible,
+            apples_accessible_picked: r.apples_accessible_picked,
             apples_picked: r.apples_picked.unwrap_or(0),
             apples_detected_red: r.apples_detected_red.unwrap_or(0),
             apples_detected_blue: r.apples_detected_blue.unwrap_or(0),
@@ -209,14 +225,19 @@ impl Spread {
     }
 }
 
-/// One strategy on one scene, over its episodes.
+/// One strategy with one leaf rule on one scene, over its episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub strategy: String,
+    pub leaves: String,
     pub scene: String,
     pub episodes: usize,
     /// Picked / in reach, pooled over the episodes, with its Wilson interval.
     pub harvest_rate: Rate,
+    /// Accessible apples picked / accessible (in reach, with a hard-free approach), pooled.
+    pub accessible_harvest_rate: Rate,
+    /// Accessible / in reach, pooled.
+    pub accessible_share: Rate,
     /// Apples in reach that G or S detected / in reach, pooled.
     pub coverage: Rate,
     /// Where the apples in reach went, pooled.
@@ -241,18 +262,26 @@ pub struct Summary {
     pub wall_time_s_per_episode: f64,
 }
 
-/// The summary of `rows`, per strategy and scene, in that order.
+impl Summary {
+    /// The strategy as plots and tables name it: its name, with `, leaves as walls` for that rule.
+    pub fn label(&self) -> String {
+        if self.leaves == "walls" { format!("{}, leaves as walls", self.strategy) } else { self.strategy.clone() }
+    }
+}
+
+/// The summary of `rows`, per strategy, leaf rule and scene, in that order. The path cost is
+/// set against the oracle's with the same leaf rule.
 pub fn summarize(rows: &[Row]) -> Vec<Summary> {
     let per_apple = |r: &Row| (r.apples_picked > 0).then(|| r.path_length_m / r.apples_picked as f64);
-    let oracle: BTreeMap<(&str, u64), f64> = rows.iter().filter(|r| r.strategy == "oracle").filter_map(|r| Some(((r.scene.as_str(), r.seed), per_apple(r)?))).collect();
+    let oracle: BTreeMap<(&str, &str, u64), f64> = rows.iter().filter(|r| r.strategy == "oracle").filter_map(|r| Some(((r.scene.as_str(), r.leaves.as_str(), r.seed), per_apple(r)?))).collect();
     let ran_oracle = rows.iter().any(|r| r.strategy == "oracle");
-    let mut groups: BTreeMap<(String, String), Vec<&Row>> = BTreeMap::new();
+    let mut groups: BTreeMap<(String, String, String), Vec<&Row>> = BTreeMap::new();
     for r in rows {
-        groups.entry((r.strategy.clone(), r.scene.clone())).or_default().push(r);
+        groups.entry((r.strategy.clone(), r.leaves.clone(), r.scene.clone())).or_default().push(r);
     }
     groups
         .into_iter()
-        .map(|((strategy, scene), rows)| {
+        .map(|((strategy, leaves, scene), rows)| {
             let n = rows.len();
             let sum = |f: &dyn Fn(&Row) -> u64| rows.iter().map(|r| f(r)).sum::<u64>();
             let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n as f64;
@@ -262,9 +291,12 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
             let times: Vec<f64> = rows.iter().flat_map(|r| r.planning_time_ms.split(';').filter_map(|t| t.parse().ok())).collect();
             Summary {
                 strategy,
+                leaves,
                 scene,
                 episodes: n,
                 harvest_rate: Rate::new(sum(&|r| r.apples_picked as u64), sum(&|r| r.apples_in_reach as u64)),
+                accessible_harvest_rate: Rate::new(sum(&|r| r.apples_accessible_picked as u64), sum(&|r| r.apples_accessible as u64)),
+                accessible_share: Rate::new(sum(&|r| r.apples_accessible as u64), sum(&|r| r.apples_in_reach as u64)),
                 coverage: Rate::new(sum(&|r| r.apples_in_reach_seen as u64), sum(&|r| r.apples_in_reach as u64)),
                 in_reach_whereabouts: rows.iter().flat_map(|r| &r.in_reach_whereabouts).fold(BTreeMap::new(), |mut m, (k, n)| {
                     *m.entry(*k).or_default() += n;
@@ -278,7 +310,7 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
                 search_wood_contacts_per_episode: mean(&|r| r.search_contacts_wood as f64),
                 pick_attempts_with_wood: Rate::new(sum(&|r| r.pick_attempts_with_wood as u64), sum(&|r| r.pick_attempts as u64)),
                 path_length_m: Spread::of(rows.iter().map(|r| r.path_length_m).collect()),
-                path_vs_oracle: ran_oracle.then(|| Spread::of(rows.iter().filter_map(|r| Some(per_apple(r)? / oracle.get(&(r.scene.as_str(), r.seed))?)).collect())),
+                path_vs_oracle: ran_oracle.then(|| Spread::of(rows.iter().filter_map(|r| Some(per_apple(r)? / oracle.get(&(r.scene.as_str(), r.leaves.as_str(), r.seed))?)).collect())),
                 cycle_time_s: Spread::of(rows.iter().filter_map(|r| r.cycle_time_s).collect()),
                 wall_time_s_per_episode: mean(&|r| r.wall_time_s),
             }

@@ -16,8 +16,9 @@ use crate::planning::approach::{Hand, NoApproach, plan_approach, seen_in_the_way
 use crate::planning::free_space::DepthView;
 use crate::robot::{Arm, GRASP_TOLERANCE_M};
 use crate::robot::kinematics::hand_extent;
-use crate::scene::{ArmRole, BinSpec};
+use crate::scene::{ArmRole, BinSpec, LeafRule};
 use crate::sensing::camera::{Intrinsics, coverage};
+use crate::sensing::classify::DROPOUT_REACH_PX;
 use crate::sensing::detect::Detection;
 use crate::sensing::link_shape;
 use crate::sensing::{Capture, capture};
@@ -107,21 +108,26 @@ pub(super) fn own_surface_mask(shot: &Capture, d: &Detection) -> Vec<bool> {
     mask
 }
 
-/// `shot` as a depth view, nothing ignored.
+/// `shot` as a depth view, nothing ignored, leaves as walls, no witnesses.
 pub(super) fn depth_view(shot: &Capture) -> DepthView<'_> {
     DepthView {
         depth: &shot.frame.depth,
+        classes: Some(&shot.classes),
+        readings: Some(&shot.readings),
         intrinsics: shot.frame.intrinsics,
         camera_from_world: shot.world_from_camera.inverse(),
         min_range: shot.range.min as f64,
         max_range: shot.range.max as f64,
         ignore: None,
         nearest: Some(&shot.nearest),
+        leaves: LeafRule::Walls,
+        witnesses: &[],
     }
 }
 
 /// Runs `f` with `role`'s hand, the arm itself, and `shot` (that arm's own frame) as a depth
-/// view in which the arm's own hand and the pixels `also_ignore` do not block.
+/// view in which the arm's own hand and the pixels `also_ignore` do not block, with the scene's
+/// leaf rule and the other kept frames as witnesses ([`ruled`]).
 pub(super) fn with_arm_view<R>(world: &mut World, role: ArmRole, shot: &Capture, also_ignore: &[u32], f: impl FnOnce(&DepthView, &Hand, &Arm) -> R) -> R {
     let own = own_hand_pixels(world, role, shot);
     // The kept mask as it is when nothing else is ignored, a copy otherwise.
@@ -132,10 +138,28 @@ pub(super) fn with_arm_view<R>(world: &mut World, role: ArmRole, shot: &Capture,
             merged[i as usize] = true;
         }
     }
-    with_hand(world, role, |hand, a| {
-        let view = DepthView { ignore: Some(&ignore), ..depth_view(shot) };
+    let rule = world.resource::<CurrentScene>().0.spec.planning.leaves;
+    let kept = std::mem::take(&mut world.resource_mut::<KeptFrames>().0);
+    let witnesses = witnesses(&kept, shot);
+    let answer = with_hand(world, role, |hand, a| {
+        let view = ruled(DepthView { ignore: Some(&ignore), ..depth_view(shot) }, rule, &witnesses);
         f(&view, hand, a)
-    })
+    });
+    drop(witnesses);
+    world.resource_mut::<KeptFrames>().0 = kept;
+    answer
+}
+
+/// Every kept frame but `shot` itself, as it shows itself (nothing ignored, no witnesses): the
+/// frames that may show free what `shot`'s leaves hide.
+pub(super) fn witnesses<'a>(kept: &'a [Capture], shot: &Capture) -> Vec<DepthView<'a>> {
+    kept.iter().filter(|f| (f.role, f.index) != (shot.role, shot.index)).map(depth_view).collect()
+}
+
+/// `view` with the leaf rule `rule`, and `witnesses` that may show free what its pixels without
+/// return (and with soft leaves, its leaves) hide.
+pub(super) fn ruled<'a>(view: DepthView<'a>, rule: LeafRule, witnesses: &'a [DepthView<'a>]) -> DepthView<'a> {
+    DepthView { leaves: rule, witnesses, ..view }
 }
 
 /// Runs `f` with `role`'s hand (from its URDF, with the scene's margin) and the arm itself.
@@ -181,8 +205,25 @@ fn own_hand_pixels(world: &mut World, role: ArmRole, shot: &Capture) -> Arc<Vec<
 }
 
 /// The pixels in which a camera at `frame_from_camera` sees `hand` at joints `q`, its base at
-/// `frame_from_base`.
+/// `frame_from_base`, grown by [`DROPOUT_REACH_PX`]: where the sensor drops the return at the
+/// hand's outline, the pixel reads its neighbours' nearest return, which is the hand's.
 fn hand_mask(hand: &Hand, q: &[f64], frame_from_base: &DAffine3, frame_from_camera: &DAffine3, intrinsics: &Intrinsics) -> Vec<bool> {
+    grown(&hand_coverage(hand, q, frame_from_base, frame_from_camera, intrinsics), intrinsics.width as usize, DROPOUT_REACH_PX)
+}
+
+/// `mask` with every pixel within `reach` pixels (in each direction) of a set one set.
+fn grown(mask: &[bool], width: usize, reach: usize) -> Vec<bool> {
+    let height = mask.len() / width.max(1);
+    (0..mask.len())
+        .map(|i| {
+            let (u, v) = (i % width, i / width);
+            (v.saturating_sub(reach)..(v + reach + 1).min(height)).any(|r| (u.saturating_sub(reach)..(u + reach + 1).min(width)).any(|c| mask[r * width + c]))
+        })
+        .collect()
+}
+
+/// The pixels in which a camera at `frame_from_camera` sees `hand` at joints `q`.
+fn hand_coverage(hand: &Hand, q: &[f64], frame_from_base: &DAffine3, frame_from_camera: &DAffine3, intrinsics: &Intrinsics) -> Vec<bool> {
     let poses = crate::robot::kinematics::link_poses(hand.model, q);
     let shapes: Vec<_> = hand
         .hand_links

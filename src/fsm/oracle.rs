@@ -25,7 +25,7 @@ use crate::planning::oracle::TrueColliders;
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::robot::kinematics::link_balls;
-use crate::scene::ArmRole;
+use crate::scene::{ArmRole, LeafRule};
 use crate::scene::layout::{PartKind, Primitive};
 use crate::sensing::raycast::{RayScene, Shape};
 use crate::sensing::{Surface, surfaces};
@@ -65,6 +65,12 @@ struct TrueScene {
     owners: Vec<Surface>,
     apples: Vec<(usize, u32, DVec3, f64)>,
     pedestals: Vec<u32>,
+}
+
+impl TrueScene {
+    fn is_leaf(&self, id: u32) -> bool {
+        matches!(self.owners[id as usize], Surface::Part(PartKind::Leaf(_)))
+    }
 }
 
 fn true_scene(world: &mut World) -> TrueScene {
@@ -130,12 +136,14 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
     let facts = arm_facts(world);
     let (shell, hand) = (facts.grasp_shell, &facts.grasp_hand);
     let step = spec.planning.check_step_m;
-    let everything = TrueColliders { scene: &truth.scene, skip: &|_| false };
-    let but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id };
+    // With soft leaves the hand may push through leaves, as the physics lets it.
+    let yields = |i: u32| spec.planning.leaves == LeafRule::Soft && truth.is_leaf(i);
+    let everything = TrueColliders { scene: &truth.scene, skip: &yields };
+    let but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id || yields(i) };
     // The rest of G, beyond the hand its balls stand for, at every joint state along the way:
     // clear of all but leaves (which every strategy lets the arm behind the hand brush, as no
     // image vouches for it), the apple and G's own pedestal.
-    let brushed = |i: u32| i == id || truth.pedestals.contains(&i) || matches!(truth.owners[i as usize], Surface::Part(PartKind::Leaf(_)));
+    let brushed = |i: u32| i == id || truth.pedestals.contains(&i) || truth.is_leaf(i);
     let for_the_arm = TrueColliders { scene: &truth.scene, skip: &brushed };
     let margin = spec.planning.margin_m;
     // The hand's links, which its balls stand for: the same at every joint state.
@@ -213,6 +221,41 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
     log(world, Event::Oracle { attempt: attempt.clone() });
     world.resource_mut::<OracleRun>().attempts.push(attempt);
     ok
+}
+
+/// For every apple (scene order), whether it is accessible: it hangs in G's workspace and some
+/// approach ([`approach_frames`](crate::planning::approach::approach_frames)) has its pre-grasp
+/// point and grasp free of everything hard (wood, other apples, posts, the bin, the arms; with
+/// either leaf rule, leaves yield) and an IK solution with the forearm behind the hand:
+/// Abundant Robotics' "accessible fruit". Asked of the truth, at the start of every run,
+/// whatever the strategy; the report's `apples_accessible` counts them.
+pub fn accessible_apples(world: &mut World) -> Vec<bool> {
+    let truth = true_scene(world);
+    let count = world.resource::<CurrentScene>().0.geometry.apples.len();
+    let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
+    let facts = arm_facts(world);
+    let (shell, hand) = (facts.grasp_shell, &facts.grasp_hand);
+    let mut accessible = vec![false; count];
+    for &(index, id, center, radius) in &truth.apples {
+        if !shell.contains(center) {
+            continue;
+        }
+        let hard = TrueColliders { scene: &truth.scene, skip: &|i| truth.is_leaf(i) };
+        let hard_but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id || truth.is_leaf(i) };
+        let space = |rotation| TcpSpace { view: hard, shell, volume: Volume::EVERYWHERE, hand, rotation: HandRotation::fixed(rotation), step };
+        accessible[index] = goals_for(
+            world,
+            (center, radius),
+            shell,
+            "free of everything hard",
+            |rotation, p| space(rotation).hand_free(p),
+            |profile, rotation, pregrasp| segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| hard_but_the_apple.ball_free(c, r))),
+            1,
+            &[],
+        )
+        .is_ok();
+    }
+    accessible
 }
 
 /// Where the apple expected at `expected` (`radius`) truly is, if it still hangs there: what

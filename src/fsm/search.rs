@@ -29,7 +29,7 @@ use crate::planning::free_space::DepthView;
 use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls, turned};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
-use crate::scene::ArmRole;
+use crate::scene::{ArmRole, LeafRule};
 use crate::sensing::Capture;
 use crate::sensing::detect::Detection;
 use crate::sensing::camera::Intrinsics;
@@ -106,6 +106,10 @@ pub struct ProblemRecord {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_rotation_far: Option<[[f64; 3]; 3]>,
     pub hand_balls: Vec<([f64; 3], f64)>,
+    /// How leaf pixels count (`classes.png` of each view gives the classes). S's planner also
+    /// took its other kept frames as witnesses; they are not exported, so a view alone shows
+    /// at most the free space S had.
+    pub leaves: LeafRule,
 }
 
 
@@ -302,7 +306,10 @@ fn arrived(world: &mut World, target: NodeIndex) {
     let m = world.resource::<CurrentScene>().0.spec.hpirc.m as usize;
     let (center, radius) = apple(world, target);
     let c = c_roots(world);
-    let view = depth_view(&shot);
+    let rule = world.resource::<CurrentScene>().0.spec.planning.leaves;
+    let kept = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
+    let witnesses = super::look::witnesses(&kept, &shot);
+    let view = super::look::ruled(depth_view(&shot), rule, &witnesses);
     // The apple is seen when this frame detects it and shows its near side with nothing in
     // front, its own face aside ([`own_surface`](super::look::own_surface)). Tested at the
     // graph's estimate with every pixel counting, the apple's own face (read nearer by depth
@@ -313,6 +320,8 @@ fn arrived(world: &mut World, target: NodeIndex) {
     });
     let nodes_seen = c.iter().filter(|r| sees(&view, r.position)).count();
     let accepted = apple_seen && nodes_seen >= m;
+    drop(witnesses);
+    world.resource_mut::<super::look::KeptFrames>().0 = kept;
     log(world, Event::HpircLook { node: target.index(), apple_seen, nodes_seen, accepted });
     let mut s = world.resource_mut::<SearchArm>();
     s.looks += 1;
@@ -492,7 +501,9 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     }
     let frames = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
     let swept = std::mem::take(&mut world.resource_mut::<SearchSwept>().0);
-    let views: Vec<DepthView> = frames.iter().map(depth_view).collect();
+    let strict: Vec<DepthView> = frames.iter().map(depth_view).collect();
+    let rule = world.resource::<CurrentScene>().0.spec.planning.leaves;
+    let views: Vec<DepthView> = strict.iter().map(|&v| super::look::ruled(v, rule, &strict)).collect();
     let (q, camera) = {
         let s = arm(world, ArmRole::Search);
         (s.q.clone(), s.world_from_camera)
@@ -510,6 +521,7 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(views);
+    drop(strict);
     world.resource_mut::<super::look::KeptFrames>().0 = frames;
     world.resource_mut::<SearchSwept>().0 = swept;
     free
@@ -649,9 +661,12 @@ fn grow_once(world: &mut World, target: NodeIndex, shot: &Capture) -> Grown {
     let params = Params { epsilon: scene.spec.hpirc.epsilon_m, max_iterations: scene.spec.hpirc.k as usize };
     let view_index = world.resource::<SearchArm>().search.views;
     let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
+    let kept = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
+    let witnesses = super::look::witnesses(&kept, shot);
     let result = match volume {
         Some(volume) => {
-            let space = InImage { view: depth_view(shot), shell, volume, hand: &hand_balls, rotation: turning.unwrap_or(HandRotation::fixed(DMat3::IDENTITY)), step };
+            let view = super::look::ruled(depth_view(shot), scene.spec.planning.leaves, &witnesses);
+            let space = InImage { view, shell, volume, hand: &hand_balls, rotation: turning.unwrap_or(HandRotation::fixed(DMat3::IDENTITY)), step };
             let mut s = world.resource_mut::<SearchArm>();
             let before = s.search.sizes();
             let result = s.search.grow_in(&space, goal, &roots, params, &mut rng);
@@ -663,6 +678,8 @@ fn grow_once(world: &mut World, target: NodeIndex, shot: &Capture) -> Grown {
         }
         None => (Err(NoPath::NoRoot), TreeGrowth::default()),
     };
+    drop(witnesses);
+    world.resource_mut::<super::look::KeptFrames>().0 = kept;
     let (result, growth) = result;
     world.resource_mut::<SearchArm>().trees.grow(target.index(), &growth);
     world.resource_mut::<SearchArm>().rng = Some(rng);
@@ -711,6 +728,7 @@ fn grow_once(world: &mut World, target: NodeIndex, shot: &Capture) -> Grown {
         hand_rotation: goal.map_or(DMat3::IDENTITY, |g| g.rotation).transpose().to_cols_array_2d(),
         hand_rotation_far: turning.filter(|t| t.far != t.goal).map(|t| t.far.transpose().to_cols_array_2d()),
         hand_balls: hand_balls.balls.iter().map(|(c, r)| (c.to_array(), *r)).collect(),
+        leaves: scene.spec.planning.leaves,
     };
     {
         let mut s = world.resource_mut::<SearchArm>();
@@ -744,17 +762,19 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let plain = depth_view(shot);
     let ignore = super::look::own_surface_mask(shot, seen);
-    let target_view = DepthView { ignore: Some(&ignore), ..plain };
+    let kept = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
+    let witnesses = super::look::witnesses(&kept, shot);
+    let rule = world.resource::<CurrentScene>().0.spec.planning.leaves;
+    let target_view = super::look::ruled(DepthView { ignore: Some(&ignore), ..plain }, rule, &witnesses);
     // G's frames, near the tree: their depth noise is a few millimetres, and so is the error of
     // the apple's own surface they set aside. S's older frames, from 1-1.7 m, are left out: with
     // them too, G's fingers twice met the twig an apple hangs from (orchard trees 45 and 52),
     // where a sphere detected that far off, a centimetre or two out, may set that twig aside.
     let g_frames = world.resource::<SimSettings>().strategy == Strategy::HpircGFrames;
-    let kept = if g_frames { std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0) } else { Vec::new() };
-    let grasp_frames: Vec<&Capture> = kept.iter().filter(|f| f.role == ArmRole::Grasp).collect();
+    let grasp_frames: Vec<&Capture> = kept.iter().filter(|f| g_frames && f.role == ArmRole::Grasp).collect();
     let masks: Vec<Option<Vec<bool>>> = grasp_frames.iter().map(|f| nearest_detection(f, center, radius).map(|d| super::look::own_surface_mask(f, d))).collect();
     let views: Vec<DepthView> = std::iter::once(target_view).chain(grasp_frames.iter().zip(&masks).map(|(f, m)| DepthView { ignore: m.as_deref(), ..depth_view(f) })).collect();
-    let pregrasp_free = |rotation, pregrasp| InImage { view: plain, shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation: HandRotation::fixed(rotation), step }.free(pregrasp);
+    let pregrasp_free = |rotation, pregrasp| InImage { view: super::look::ruled(plain, rule, &witnesses), shell, volume: Volume::EVERYWHERE, hand: hand_balls, rotation: HandRotation::fixed(rotation), step }.free(pregrasp);
     let grasp_seen_free = |hand: &Hand, rotation, pregrasp| grasp_free_in(&views, step, center, pregrasp, rotation, hand).is_ok();
     let given_up = world.resource::<SearchArm>().given_up_goals.clone();
     let chosen = goals_for(world, (center, radius), shell, "seen free", pregrasp_free, grasp_seen_free, 1, &given_up).and_then(|goals| {
@@ -763,9 +783,8 @@ fn choose_goal(world: &mut World, shot: &Capture, seen: &Detection, shell: Grasp
         Ok((goal, vouched.iter().map(|&k| grasp_frames[k - 1].index).collect()))
     });
     drop(views);
-    if g_frames {
-        world.resource_mut::<super::look::KeptFrames>().0 = kept;
-    }
+    drop(witnesses);
+    world.resource_mut::<super::look::KeptFrames>().0 = kept;
     let (goal, vouched) = chosen?;
     world.resource_mut::<SearchArm>().goal_frames = vouched;
     Ok(goal)

@@ -51,8 +51,15 @@ pub struct RunReport {
     pub scene: String,
     pub seed: u64,
     pub strategy: String,
+    /// The free-space check's leaf rule (`soft` or `walls`).
+    pub leaves: String,
     pub apples_total: usize,
     pub apples_in_reach: Option<usize>,
+    /// Apples in reach with an approach free of everything hard at the start (leaves yield):
+    /// Abundant Robotics' "accessible fruit".
+    pub apples_accessible: usize,
+    /// Of those, the apples picked.
+    pub apples_accessible_picked: usize,
     pub apples_picked: Option<usize>,
     pub apples_detected_red: Option<usize>,
     pub apples_detected_blue: Option<usize>,
@@ -184,6 +191,9 @@ pub struct AppleOutcome {
     pub label: Option<String>,
     /// G could reach a pre-grasp pose in front of it and the grasp there.
     pub in_reach: bool,
+    /// In reach, with an approach free of everything hard at the start (the truth's answer).
+    #[serde(default)]
+    pub accessible: bool,
     /// Its centre is in the field of view of G's start camera.
     pub in_grasp_start_view: bool,
     /// Share of it G's start camera sees.
@@ -261,13 +271,15 @@ fn or_dash<T: fmt::Display>(v: &Option<T>) -> String {
 
 impl fmt::Display for RunReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "scene     {} (seed {}, strategy {})", self.scene, self.seed, self.strategy)?;
+        writeln!(f, "scene     {} (seed {}, strategy {}, leaves {})", self.scene, self.seed, self.strategy, self.leaves)?;
         writeln!(
             f,
-            "apples    {} in scene, {} in reach, {} picked",
+            "apples    {} in scene, {} in reach ({} accessible), {} picked ({} of the accessible)",
             self.apples_total,
             or_dash(&self.apples_in_reach),
-            or_dash(&self.apples_picked)
+            self.apples_accessible,
+            or_dash(&self.apples_picked),
+            self.apples_accessible_picked
         )?;
         writeln!(f, "detected  {} red ({} in C), {} blue", or_dash(&self.apples_detected_red), self.apples_red_in_c, or_dash(&self.apples_detected_blue))?;
         let mut fates: BTreeMap<Fate, usize> = BTreeMap::new();

@@ -378,7 +378,7 @@ mod tests {
     fn plan(r: &Rig, depth: Vec<f32>, offset: DVec3, step: f64) -> (Result<Corridor, NoApproach>, DAffine3, Vec<f32>) {
         let hand = r.hand();
         let (q, tcp, camera) = start(r);
-        let view = DepthView { depth: &depth, intrinsics: intrinsics(), camera_from_world: camera.inverse(), min_range: 0.1, max_range: 10.0, ignore: None, nearest: None };
+        let view = DepthView::plain(&depth, intrinsics(), camera.inverse(), 0.1, 10.0);
         let result = plan_approach(&view, step, camera.translation + offset, 0.04, &hand, &tcp, &q, certificate());
         (result, camera, depth)
     }
@@ -435,7 +435,7 @@ mod tests {
         let hand = r.hand();
         arm_behind_hand(&hand, &a.end_joints, &at_pregrasp).unwrap();
         // The whole hand passes the check at every point of the corridor.
-        let view = DepthView { depth: &depth, intrinsics: intrinsics(), camera_from_world: camera.inverse(), min_range: 0.1, max_range: 10.0, ignore: None, nearest: None };
+        let view = DepthView::plain(&depth, intrinsics(), camera.inverse(), 0.1, 10.0);
         for p in super::super::free_space::segment_points(a.start, a.end, 0.01) {
             check_balls(hand.profile_at(&DAffine3::from_mat3_translation(a.rotation, p)), &view).unwrap();
         }
@@ -463,7 +463,7 @@ mod tests {
         let open = image(&intrinsics(), 3.0, None);
         let post = image(&intrinsics(), 3.0, Some((300..340, 0.45)));
         fn view(depth: &[f32], camera: DAffine3) -> DepthView<'_> {
-            DepthView { depth, intrinsics: intrinsics(), camera_from_world: camera.inverse(), min_range: 0.1, max_range: 10.0, ignore: None, nearest: None }
+            DepthView::plain(depth, intrinsics(), camera.inverse(), 0.1, 10.0)
         }
         assert_eq!(seen_in_the_way(&view(&open, camera), &hand, tcps()), None);
         // The post (0.054 m wide) passes between the open fingers: the gripper body, 0.07 m
@@ -484,7 +484,7 @@ mod tests {
         let rotation = look_pose(apple, camera.matrix3.z_axis).matrix3;
         let pregrasp = apple - camera.matrix3.z_axis * (0.04 + PREGRASP_STANDOFF_M);
         let (open, post) = (image(&intrinsics(), 3.0, None), image(&intrinsics(), 3.0, Some((300..340, 0.35))));
-        let view = |depth| DepthView { depth, intrinsics: intrinsics(), camera_from_world: camera.inverse(), min_range: 0.1, max_range: 10.0, ignore: None, nearest: None };
+        let view = |depth| DepthView::plain(depth, intrinsics(), camera.inverse(), 0.1, 10.0);
         let (open, post) = (view(&open), view(&post));
         let alone = grasp_free(&post, 0.01, apple, pregrasp, rotation, &hand).unwrap_err();
         // One view: the same answer as grasp_free, the same blocked point included.

@@ -1,11 +1,15 @@
-//! The free-space check of the whole planner: a point is free when a depth image shows nothing
-//! within `clearance` of it, in front of or around it. It reads the depth image, the camera's
-//! intrinsics and pose only — never which surface a ray hit, nor any collider. The README gives
-//! the same definition, so that an outside planner reproduces it exactly.
+//! The free-space check of the whole planner: a point is free when the depth images show nothing
+//! hard within `clearance` of it, in front of or around it. It reads the depth image, each
+//! pixel's class (from the image alone: `sensing::classify`), the camera's intrinsics and pose
+//! only — never which surface a ray hit, nor any collider. The README gives the same
+//! definition, so that an outside planner reproduces it exactly.
 
 use glam::{DAffine3, DVec3};
 
+use crate::scene::LeafRule;
+use crate::scene::layout::LEAF_THICKNESS;
 use crate::sensing::camera::Intrinsics;
+use crate::sensing::classify::PixelClass;
 use crate::sensing::nearest::NearestDepth;
 
 /// A depth image with what is needed to test points against it.
@@ -13,6 +17,11 @@ use crate::sensing::nearest::NearestDepth;
 pub struct DepthView<'a> {
     /// Metres along the optical axis, row-major; 0 means no return.
     pub depth: &'a [f32],
+    /// Each pixel's class, same layout; `None` reads every pixel as a hard surface.
+    pub classes: Option<&'a [PixelClass]>,
+    /// The depth up to which each pixel shows its ray free ([`readings`](crate::sensing::classify::readings)); `None` reads each
+    /// pixel's depth, a pixel without return vouching for nothing.
+    pub readings: Option<&'a [f32]>,
     pub intrinsics: Intrinsics,
     /// The inverse of the camera's pose (OpenCV optical frame: x right, y down, z forward).
     pub camera_from_world: DAffine3,
@@ -20,9 +29,32 @@ pub struct DepthView<'a> {
     pub max_range: f64,
     /// Pixels that do not block (the target apple's own blob), same layout as `depth`.
     pub ignore: Option<&'a [bool]>,
-    /// `depth`'s block minima, if at hand (with `max_range` for no return): a window whose bound
-    /// clears the point passes without reading its pixels. The answer is the same without.
+    /// `readings`, block by block, if at hand: a window
+    /// whose bound clears the point passes without reading its pixels. The answer is the same
+    /// without.
     pub nearest: Option<&'a NearestDepth>,
+    /// How leaf pixels count.
+    pub leaves: LeafRule,
+    /// Other frames that may show free what this one's leaves hide (with soft leaves). They
+    /// vouch with their own pixels only: nothing of theirs is ignored, and they have no
+    /// witnesses of their own.
+    pub witnesses: &'a [DepthView<'a>],
+}
+
+impl<'a> DepthView<'a> {
+    /// A view of `depth` with every pixel hard, nothing ignored, no witnesses.
+    pub fn plain(depth: &'a [f32], intrinsics: Intrinsics, camera_from_world: DAffine3, min_range: f64, max_range: f64) -> Self {
+        DepthView { depth, classes: None, readings: None, intrinsics, camera_from_world, min_range, max_range, ignore: None, nearest: None, leaves: LeafRule::Walls, witnesses: &[] }
+    }
+
+    /// The depth up to which pixel `i` shows its ray free.
+    fn free_to(&self, i: usize) -> f64 {
+        self.readings.map_or(self.depth[i], |r| r[i]) as f64
+    }
+
+    fn class(&self, i: usize) -> PixelClass {
+        self.classes.map_or(PixelClass::Other, |c| c[i])
+    }
 }
 
 /// How far a check must keep from what the image shows, and how densely it samples segments.
@@ -42,14 +74,30 @@ pub enum Blocked {
     OutOfRange { z: f64 },
     /// Its window reaches past the image border.
     OutsideImage,
-    /// A pixel of its window reads a depth nearer than the point plus the clearance.
-    Occupied { u: u32, v: u32, depth: f64 },
+    /// A pixel of its window shows something hard (or, with leaves as walls, anything) nearer
+    /// than the point plus the clearance.
+    Occupied { u: u32, v: u32, depth: f64, class: PixelClass },
+    /// A pixel of its window shows a surface but no depth: it vouches for nothing on its ray.
+    NoReturn { u: u32, v: u32, class: PixelClass },
+    /// A pixel of its window shows a leaf in front of the point's clearance, and no witness shows
+    /// free what the leaf hides there.
+    Hidden { u: u32, v: u32, depth: f64 },
 }
+
+/// The thinnest wood a scene may hold is about 5.6 mm across (the generator's twigs end at a
+/// radius of 2.8 mm). What a leaf hides is checked from this far behind its back, with this
+/// clearance: a piece of wood against the leaf's back then still reaches into the checked part.
+pub const HIDDEN_CLEARANCE_M: f64 = 0.0025;
 
 /// CHECK_VISIBLE: with p = camera_from_world · q, require min_range ≤ p.z ≤ max_range; project p
 /// to (u, v); with w = ⌈clearance · fx / p.z⌉, every pixel of [⌊u⌋−w, ⌊u⌋+w] × [⌊v⌋−w, ⌊v⌋+w] lies
-/// in the image and reads a depth ≥ p.z + clearance, a depth of 0 (no return) reading as
-/// max_range. Pixels in `view.ignore` are skipped.
+/// in the image and shows its ray free up to a depth ≥ p.z + clearance ([`readings`](crate::sensing::classify::readings):
+/// its depth; the whole range for sky; for a surface without return, the nearest return within
+/// two pixels). Pixels in `view.ignore` are skipped. A pixel that falls short blocks, except
+/// where the part of its ray within the point's clearance is shown free by one of
+/// `view.witnesses` ([`check_segment`], clearance [`HIDDEN_CLEARANCE_M`]): for a surface without
+/// any return, all of that part; with soft leaves, for a leaf, the part from [`LEAF_THICKNESS`]
+/// + 2 · [`HIDDEN_CLEARANCE_M`] behind it on (a leaf does not block at its own depth).
 pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), Blocked> {
     let p = view.camera_from_world.transform_point3(q);
     if !(p.z >= view.min_range && p.z <= view.max_range) {
@@ -65,28 +113,72 @@ pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), B
         return Err(Blocked::OutsideImage);
     }
     let needed = p.z + clearance;
-    // Ignored pixels only read deeper than their depth, so the bound holds with them too.
+    // Ignored pixels only read deeper than what they vouch for, so the bound holds with them too.
     if let Some(nearest) = view.nearest
-        && nearest.no_return as f64 == view.max_range
         && nearest.lower_bound((u0 as usize, v0 as usize), (u1 as usize, v1 as usize)).is_some_and(|least| least as f64 >= needed)
     {
         return Ok(());
     }
     let width = k.width as usize;
+    // Pixels that do not block by themselves, but whose ray within the clearance must be shown
+    // free by a witness from this depth on: a soft leaf's from behind its back, a surface
+    // without return's from the camera.
+    let mut hidden = Vec::new();
     for row in v0 as usize..=v1 as usize {
         for col in u0 as usize..=u1 as usize {
             let i = row * width + col;
-            if view.ignore.is_some_and(|m| m[i]) {
+            if view.ignore.is_some_and(|m| m[i]) || view.free_to(i) >= needed {
                 continue;
             }
-            let d = view.depth[i] as f64;
-            let d = if d <= 0.0 { view.max_range } else { d };
-            if d < needed {
-                return Err(Blocked::Occupied { u: col as u32, v: row as u32, depth: d });
+            let (u, v, class) = (col as u32, row as u32, view.class(i));
+            let depth = view.free_to(i);
+            match class {
+                _ if depth <= 0.0 => hidden.push((u, v, None)),
+                PixelClass::Leaf if view.leaves == LeafRule::Soft => hidden.push((u, v, Some(depth))),
+                _ => return Err(Blocked::Occupied { u, v, depth, class }),
             }
         }
     }
-    Ok(())
+    let witnessed = |&(u, v, leaf): &(u32, u32, Option<f64>)| match leaf {
+        Some(depth) => witnessed_along(view, p, clearance, (u, v), depth + LEAF_THICKNESS + 2.0 * HIDDEN_CLEARANCE_M, None),
+        None => witnessed_along(view, p, clearance, (u, v), 0.0, Some(p.z + clearance)),
+    };
+    match hidden.into_iter().find(|h| !witnessed(h)) {
+        Some((u, v, Some(depth))) => Err(Blocked::Hidden { u, v, depth }),
+        Some((u, v, None)) => Err(Blocked::NoReturn { u, v, class: view.class(v as usize * width + u as usize) }),
+        None => Ok(()),
+    }
+}
+
+/// Whether a witness shows free the part of pixel (u, v)'s ray that lies within `clearance` of
+/// p (camera frame), from `from` metres along the ray on, with a clearance of
+/// [`HIDDEN_CLEARANCE_M`] or, given a depth `widen_to`, as much more as covers the space
+/// between neighbouring pixels' rays out to that depth (behind a leaf the clearance must stay
+/// thinner than wood; where the pixel shows nothing, no such bound holds).
+fn witnessed_along(view: &DepthView, p: DVec3, clearance: f64, (u, v): (u32, u32), from: f64, widen_to: Option<f64>) -> bool {
+    let ray = view.intrinsics.ray(u as f64, v as f64).as_dvec3();
+    let length = ray.length();
+    // Depths t (along the optical axis) at which ray · t lies within `clearance` of p.
+    let (a, b, c) = (ray.length_squared(), -2.0 * ray.dot(p), p.length_squared() - clearance * clearance);
+    let discriminant = b * b - 4.0 * a * c;
+    if discriminant < 0.0 {
+        return true;
+    }
+    let (t_in, t_out) = ((-b - discriminant.sqrt()) / (2.0 * a), (-b + discriminant.sqrt()) / (2.0 * a));
+    let t_from = t_in.max(from / length).max(0.0);
+    if t_from > t_out {
+        return true;
+    }
+    // Neighbouring pixels' rays lie t_out / fx apart at t_out: the witnesses' clearance must cover
+    // what lies between them.
+    let radius = widen_to.map_or(HIDDEN_CLEARANCE_M, |z| HIDDEN_CLEARANCE_M.max(z / view.intrinsics.fx.min(view.intrinsics.fy)));
+    if t_out > 2.0 * radius * view.intrinsics.fx.min(view.intrinsics.fy) {
+        return false;
+    }
+    let world_from_camera = view.camera_from_world.inverse();
+    let (a, b) = (world_from_camera.transform_point3(ray * t_from), world_from_camera.transform_point3(ray * t_out));
+    let around = Clearance { radius, step: radius };
+    view.witnesses.iter().any(|w| check_segment(a, b, w, around).is_ok())
 }
 
 /// The points a segment is tested at: both ends, and evenly between them at most `step` apart.
@@ -106,7 +198,7 @@ pub fn check_balls(balls: impl IntoIterator<Item = (DVec3, f64)>, view: &DepthVi
     balls.into_iter().try_for_each(|(c, r)| check_visible(c, view, r).map_err(|why| (c, why)))
 }
 
-/// The pixels of `view` whose depth puts their point within `radius` of `center` (world): a
+/// The pixels of `view` whose reading puts their point within `radius` of `center` (world): a
 /// detected apple's own surface, found from the image and the detection alone. Only the
 /// window around the sphere's projection is searched.
 pub fn pixels_within(view: &DepthView, center: DVec3, radius: f64) -> Vec<u32> {
@@ -123,8 +215,8 @@ pub fn pixels_within(view: &DepthView, center: DVec3, radius: f64) -> Vec<u32> {
     for row in rows {
         for col in cols.clone() {
             let i = row * k.width + col;
-            let d = view.depth[i as usize] as f64;
-            if d <= 0.0 {
+            let d = view.free_to(i as usize);
+            if d <= 0.0 || d >= view.max_range {
                 continue;
             }
             let q = k.ray(col as f64, row as f64).as_dvec3() * d;
@@ -145,13 +237,14 @@ pub fn pixels_within(view: &DepthView, center: DVec3, radius: f64) -> Vec<u32> {
 pub fn own_pixels(view: &DepthView, center: DVec3, radius: f64, tolerance: f64, blob_tolerance: f64, blob: &[u32]) -> Vec<u32> {
     let front = view.camera_from_world.transform_point3(center).z - radius - blob_tolerance;
     let mut own = pixels_within(view, center, radius + tolerance);
-    own.extend(blob.iter().copied().filter(|&i| view.depth[i as usize] as f64 >= front));
+    own.extend(blob.iter().copied().filter(|&i| view.free_to(i as usize) >= front));
     own
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sensing::classify::readings;
 
     const W: u32 = 64;
     const H: u32 = 48;
@@ -162,7 +255,7 @@ mod tests {
 
     /// A view from the world origin looking along +Z (camera frame = world frame).
     fn view(depth: &[f32]) -> DepthView<'_> {
-        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None, nearest: None }
+        DepthView::plain(depth, intrinsics(), DAffine3::IDENTITY, 0.1, 10.0)
     }
 
     fn wall(z: f32) -> Vec<f32> {
@@ -179,9 +272,11 @@ mod tests {
         for _ in 0..40 {
             let depth: Vec<f32> = (0..W * H).map(|_| if rng.random::<f32>() < 0.05 { 0.0 } else { rng.random_range(1.0..6.0) }).collect();
             let ignore: Vec<bool> = (0..W * H).map(|_| rng.random::<f32>() < 0.2).collect();
-            let nearest = NearestDepth::new(&depth, W as usize, H as usize, 10.0);
+            let classes: Vec<PixelClass> = depth.iter().map(|&d| if d > 0.0 || rng.random::<bool>() { PixelClass::Wood } else { PixelClass::Sky }).collect();
+            let readings = readings(&depth, &classes, W as usize, 10.0);
+            let nearest = NearestDepth::new(&readings, W as usize, H as usize);
             for ignored in [None, Some(ignore.as_slice())] {
-                let plain = DepthView { ignore: ignored, ..view(&depth) };
+                let plain = DepthView { ignore: ignored, classes: Some(&classes), readings: Some(&readings), ..view(&depth) };
                 let quick = DepthView { nearest: Some(&nearest), ..plain };
                 for _ in 0..200 {
                     let q = DVec3::new(rng.random_range(-0.8..0.8), rng.random_range(-0.6..0.6), 1.0) * rng.random_range(0.3..4.0);
@@ -247,11 +342,92 @@ mod tests {
     }
 
     #[test]
-    fn no_return_reads_as_the_greatest_range() {
+    fn no_return_is_free_only_where_the_pixel_shows_sky() {
         let depth = wall(0.0);
-        let v = view(&depth);
+        let sky = vec![PixelClass::Sky; depth.len()];
+        let sky_readings = readings(&depth, &sky, W as usize, 10.0);
+        let v = DepthView { classes: Some(&sky), readings: Some(&sky_readings), ..view(&depth) };
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, 9.85), &v, 0.1), Ok(()));
         assert!(check_visible(DVec3::new(0.0, 0.0, 9.95), &v, 0.1).is_err());
+        // A surface with no return (nearer than the least range, or a dropout) vouches for
+        // nothing, and without classes every pixel is a surface.
+        let bark = vec![PixelClass::Wood; depth.len()];
+        let bark_readings = readings(&depth, &bark, W as usize, 10.0);
+        let v = DepthView { classes: Some(&bark), readings: Some(&bark_readings), ..view(&depth) };
+        assert!(matches!(check_visible(DVec3::new(0.0, 0.0, 1.0), &v, 0.1), Err(Blocked::NoReturn { class: PixelClass::Wood, .. })));
+        assert!(matches!(check_visible(DVec3::new(0.0, 0.0, 1.0), &view(&depth), 0.1), Err(Blocked::NoReturn { .. })));
+    }
+
+    /// A twig 5 cm in front of the lens, nearer than the camera's least range, returns no depth;
+    /// the corridor behind it, free as far as the wall 2 m away reads, is blocked by it. The
+    /// frame is rendered by the camera model itself.
+    #[test]
+    fn a_twig_before_the_least_range_blocks_the_corridor_behind_it() {
+        use crate::sensing::camera::{DepthRange, Layer, render};
+        use crate::sensing::classify::classify;
+        use crate::sensing::raycast::{RayScene, Shape};
+        use glam::{Mat3, Vec3};
+        let shapes = vec![
+            Shape::Capsule { a: Vec3::new(-0.2, 0.0, 0.05), b: Vec3::new(0.2, 0.0, 0.05), radius: 0.004 },
+            Shape::Cuboid { center: Vec3::new(0.0, 0.0, 2.0), rotation: Mat3::IDENTITY, half_extents: Vec3::new(5.0, 5.0, 0.01) },
+        ];
+        let scene = RayScene::new(&shapes);
+        let colors = [crate::scene::Material::Bark.base_color().map(crate::sensing::srgb_to_linear), crate::scene::Material::Ground.base_color().map(crate::sensing::srgb_to_linear)];
+        let k = Intrinsics::from_fov(160, 120, 87.0, 58.0);
+        let frame = render(&[Layer { scene: &scene, colors: &colors }], &glam::Affine3A::IDENTITY, &k, DepthRange { min: 0.1, max: 10.0 });
+        let classes = classify(&frame, &crate::scene::DetectionSpec::default());
+        let centre = (k.height as usize / 2) * k.width as usize + k.width as usize / 2;
+        assert_eq!((frame.depth[centre], classes[centre]), (0.0, PixelClass::Wood), "the twig shows, without depth");
+        let r = readings(&frame.depth, &classes, k.width as usize, 10.0);
+        let v = DepthView { classes: Some(&classes), readings: Some(&r), ..DepthView::plain(&frame.depth, k, DAffine3::IDENTITY, 0.1, 10.0) };
+        let c = Clearance { radius: 0.02, step: 0.01 };
+        let behind = check_segment(DVec3::new(0.0, 0.0, 0.3), DVec3::new(0.0, 0.0, 1.0), &v, c);
+        assert!(matches!(behind, Err((_, Blocked::NoReturn { class: PixelClass::Wood, .. }))), "{behind:?}");
+        // Beside the twig the same corridor is free.
+        assert_eq!(check_segment(DVec3::new(0.0, -0.3, 0.6), DVec3::new(0.0, -0.3, 1.0), &v, c), Ok(()));
+    }
+
+    /// With soft leaves a leaf in front of the point does not block it at its own depth, but
+    /// what it hides does until a witness shows it free; wood behind the leaf that the witness
+    /// sees blocks; with leaves as walls the leaf itself blocks.
+    #[test]
+    fn a_leaf_hides_what_lies_behind_it_until_a_witness_shows_it() {
+        // A leaf 0.15 m ahead over the middle of a view of a wall at 3 m; the point 0.19 m ahead
+        // with 4 cm of clearance reaches behind it. (In this coarse test image, pixel rays lie
+        // close enough for the witnesses' clearance to cover them out to 0.25 m.)
+        let mut depth = wall(3.0);
+        let mut classes = vec![PixelClass::Other; depth.len()];
+        for row in 18..30 {
+            for col in 26..38 {
+                depth[row * W as usize + col] = 0.15;
+                classes[row * W as usize + col] = PixelClass::Leaf;
+            }
+        }
+        let (q, clearance) = (DVec3::new(0.0, 0.0, 0.19), 0.04);
+        let walls = DepthView { classes: Some(&classes), ..view(&depth) };
+        assert!(matches!(check_visible(q, &walls, clearance), Err(Blocked::Occupied { class: PixelClass::Leaf, .. })));
+        let soft = DepthView { leaves: LeafRule::Soft, ..walls };
+        assert!(matches!(check_visible(q, &soft, clearance), Err(Blocked::Hidden { .. })), "no witness: what the leaf hides is unknown");
+        // A witness from the side, 2 m off along x and looking along −x, sees the space behind the
+        // leaf free as far as its own wall 4 m away.
+        let side = DAffine3::from_cols(DVec3::NEG_Z, DVec3::NEG_Y, DVec3::NEG_X, DVec3::new(2.0, 0.0, 0.19));
+        let far_wall = wall(4.0);
+        let witnesses = [DepthView { camera_from_world: side.inverse(), ..view(&far_wall) }];
+        assert_eq!(check_visible(q, &DepthView { witnesses: &witnesses, ..soft }, clearance), Ok(()));
+        // With leaves as walls, the witness does not free the leaf's own place.
+        assert!(check_visible(q, &DepthView { witnesses: &witnesses, ..walls }, clearance).is_err());
+        // The witness sees a twig across the way 2 cm behind the point, inside its clearance: at
+        // x = 0 and z = 0.21 the twig is 2 m from the witness, in its column 31.
+        let mut twig = wall(4.0);
+        for row in 0..H as usize {
+            for col in 30..=32 {
+                twig[row * W as usize + col] = 1.99;
+            }
+        }
+        let witnesses = [DepthView { camera_from_world: side.inverse(), ..view(&twig) }];
+        assert!(matches!(check_visible(q, &DepthView { witnesses: &witnesses, ..soft }, clearance), Err(Blocked::Hidden { .. })));
+        // A point in front of the leaf, its clearance short of it, is free with no witness.
+        assert_eq!(check_visible(DVec3::new(0.0, 0.0, 0.12), &soft, 0.02), Ok(()));
     }
 
     #[test]

@@ -648,7 +648,7 @@ mod tests {
 
     /// A camera at the origin looking along +Z (world = optical frame).
     fn view(depth: &[f32]) -> DepthView<'_> {
-        DepthView { depth, intrinsics: intrinsics(), camera_from_world: DAffine3::IDENTITY, min_range: 0.1, max_range: 10.0, ignore: None, nearest: None }
+        DepthView::plain(depth, intrinsics(), DAffine3::IDENTITY, 0.1, 10.0)
     }
 
     fn hand() -> HandBalls {

@@ -86,6 +86,16 @@ impl LoadedScene {
     }
 }
 
+impl LoadedScene {
+    /// The scene with its free-space check's leaf rule replaced (`--leaves`): it travels with
+    /// the scene, so recordings and bench rows carry it.
+    pub fn with_leaves(&self, leaves: LeafRule) -> LoadedScene {
+        let mut scene = self.clone();
+        scene.spec.planning.leaves = leaves;
+        scene
+    }
+}
+
 /// The RON dialect scene files are read in: `Some(..)` may be left out, and so may the inner
 /// brackets of an enum variant that wraps a struct (`Procedural(count: 20)`).
 fn ron_options() -> ron::Options {

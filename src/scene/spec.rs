@@ -49,11 +49,36 @@ pub struct PlanningSpec {
     pub margin_m: f64,
     /// Largest spacing of the points checked along a segment, metres.
     pub check_step_m: f64,
+    /// How leaves count in the free-space check: `soft` (a leaf does not block at its own
+    /// depth; what it hides needs another frame's evidence) or `walls` (the paper's literal
+    /// check: every depth pixel is an obstacle).
+    pub leaves: LeafRule,
 }
 
 impl Default for PlanningSpec {
     fn default() -> Self {
-        Self { margin_m: 0.005, check_step_m: 0.01 }
+        Self { margin_m: 0.005, check_step_m: 0.01, leaves: LeafRule::Soft }
+    }
+}
+
+/// How the free-space check counts leaf pixels (README, "Clear paths").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LeafRule {
+    /// Leaves yield: a leaf pixel does not block at its own depth, and what it hides counts as
+    /// free only where another kept frame shows it free.
+    #[default]
+    Soft,
+    /// Every depth pixel is an obstacle, leaves included (the paper's check).
+    Walls,
+}
+
+impl LeafRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            LeafRule::Soft => "soft",
+            LeafRule::Walls => "walls",
+        }
     }
 }
 

@@ -36,7 +36,8 @@ pub struct Detection {
     pub blob: Vec<u32>,
 }
 
-fn is_apple_colour(rgb: [u8; 3], s: &DetectionSpec) -> bool {
+/// Whether a pixel's colour is an apple's: red hues, saturated and bright enough.
+pub fn is_apple_colour(rgb: [u8; 3], s: &DetectionSpec) -> bool {
     let [r, g, b] = rgb.map(|c| c as f64 / 255.0);
     let max = r.max(g).max(b);
     let min = r.min(g).min(b);

@@ -4,6 +4,7 @@
 //! ECS and renders an arm's camera. Detection sees only colour and depth, never which body a ray hit.
 
 pub mod camera;
+pub mod classify;
 pub mod detect;
 pub mod nearest;
 pub mod output;

@@ -2,25 +2,24 @@
 //! lower bound on what any window of the image reads, so that a free-space check can pass a
 //! window at a glance instead of reading each of its pixels. Pure.
 
-/// Block minima of one depth image, a pixel without return reading as `no_return`.
+/// Block minima of one image of readings: for a free-space check, the depth up to which each
+/// pixel shows its ray free ([`readings`](super::classify::readings)).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NearestDepth {
-    pub no_return: f32,
     /// Level l (from 0) holds blocks of 2^(l+1) pixels a side: (columns, rows, minima row-major).
     levels: Vec<(usize, usize, Vec<f32>)>,
 }
 
 impl NearestDepth {
-    pub fn new(depth: &[f32], width: usize, height: usize, no_return: f32) -> Self {
-        assert_eq!(depth.len(), width * height, "a depth image of {width} × {height} pixels");
-        let read = |d: f32| if d <= 0.0 { no_return } else { d };
+    pub fn new(readings: &[f32], width: usize, height: usize) -> Self {
+        assert_eq!(readings.len(), width * height, "an image of {width} × {height} pixels");
         let mut levels: Vec<(usize, usize, Vec<f32>)> = Vec::new();
         let (mut w, mut h) = (width, height);
         while w > 1 || h > 1 {
             let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
             let below = levels.last().map(|l| &l.2);
             let value = |x: usize, y: usize| match below {
-                None => read(depth[y * width + x]),
+                None => readings[y * width + x],
                 Some(b) => b[y * w + x],
             };
             let mut minima = Vec::with_capacity(nw * nh);
@@ -39,7 +38,7 @@ impl NearestDepth {
             levels.push((nw, nh, minima));
             (w, h) = (nw, nh);
         }
-        Self { no_return, levels }
+        Self { levels }
     }
 
     /// A depth that no pixel of columns `u0..=u1`, rows `v0..=v1` reads less than: the least
@@ -69,17 +68,17 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (w, h) = (83, 61);
         let depth: Vec<f32> = (0..w * h).map(|_| if rng.random::<f32>() < 0.1 { 0.0 } else { rng.random_range(0.2..3.0) }).collect();
-        let nearest = NearestDepth::new(&depth, w, h, 4.0);
+        let nearest = NearestDepth::new(&depth, w, h);
         let mut tight = 0;
         for _ in 0..5000 {
             let (u0, v0) = (rng.random_range(0..w), rng.random_range(0..h));
             let (u1, v1) = (rng.random_range(u0..w), rng.random_range(v0..h));
-            let least = (v0..=v1).flat_map(|v| (u0..=u1).map(move |u| (u, v))).map(|(u, v)| if depth[v * w + u] <= 0.0 { 4.0 } else { depth[v * w + u] }).fold(f32::INFINITY, f32::min);
+            let least = (v0..=v1).flat_map(|v| (u0..=u1).map(move |u| (u, v))).map(|(u, v)| depth[v * w + u]).fold(f32::INFINITY, f32::min);
             let bound = nearest.lower_bound((u0, v0), (u1, v1)).unwrap();
             assert!(bound <= least, "window ({u0}, {v0})..=({u1}, {v1}): bound {bound} above the least pixel {least}");
             tight += (bound == least) as usize;
         }
         assert!(tight > 1000, "only {tight} of 5000 bounds were the window's own minimum");
-        assert_eq!(NearestDepth::new(&[0.0, 2.0, 1.0, 3.0], 2, 2, 5.0).lower_bound((1, 0), (1, 1)), Some(1.0));
+        assert_eq!(NearestDepth::new(&[4.0, 2.0, 1.0, 3.0], 2, 2).lower_bound((1, 0), (1, 1)), Some(1.0));
     }
 }

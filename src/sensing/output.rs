@@ -31,6 +31,19 @@ pub fn write_color_png(path: &Path, frame: &Frame) -> std::io::Result<()> {
     write_png(path, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
 }
 
+/// `classes.png`: each pixel's class ([`PixelClass`](super::classify::PixelClass)) as 8-bit
+/// grey, its number in `PixelClass::ALL` order (0 sky, 1 leaf, 2 wood, 3 apple, 4 other).
+pub fn write_classes_png(path: &Path, width: u32, height: u32, classes: &[super::classify::PixelClass]) -> std::io::Result<()> {
+    let data: Vec<u8> = classes.iter().map(|&c| c as u8).collect();
+    write_png(path, width, height, png::ColorType::Grayscale, png::BitDepth::Eight, &data)
+}
+
+/// `classes_color.png`: each pixel's class in its colour, for people to look at.
+pub fn write_classes_color_png(path: &Path, width: u32, height: u32, classes: &[super::classify::PixelClass]) -> std::io::Result<()> {
+    let data: Vec<u8> = classes.iter().flat_map(|c| c.color()).collect();
+    write_png(path, width, height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+}
+
 /// `camera.json`: intrinsics, `world_from_camera` (row-major 4×4, OpenCV optical frame: x right,
 /// y down, z forward) and the arm's joints.
 pub fn camera_json(frame: &Frame, world_from_camera: &DAffine3, joints: &[f64]) -> serde_json::Value {

@@ -8,6 +8,7 @@ use bevy::prelude::*;
 use glam::DAffine3;
 
 use super::camera::{DepthRange, Frame};
+use super::classify::{PixelClass, classify, readings};
 use super::detect::{Detection, detect};
 use super::nearest::NearestDepth;
 use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
@@ -73,11 +74,15 @@ pub struct Capture {
     pub range: DepthRange,
     pub frame: Frame,
     pub detections: Vec<Detection>,
-    /// The frame's depth, block by block, for quick free-space checks.
+    /// Each pixel's class, from the frame's colour and depth ([`classify`]).
+    pub classes: Vec<PixelClass>,
+    /// The depth up to which each pixel shows its ray free ([`readings`]).
+    pub readings: Vec<f32>,
+    /// `readings`, block by block, for quick free-space checks.
     pub nearest: Arc<NearestDepth>,
 }
 
-/// Seconds spent on one capture: gathering surfaces and rendering, then detecting.
+/// Seconds spent on one capture: gathering surfaces and rendering, then detecting and classifying.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CaptureTiming {
     pub render_s: f64,
@@ -131,8 +136,10 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     let frame = render_camera(&surfaces(world), &world_from_camera, &arm_spec.camera, noise_seed);
     let rendered = std::time::Instant::now();
     let detections = detect(&frame, &world_from_camera, &scene.spec.detection);
+    let classes = classify(&frame, &scene.spec.detection);
     let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64(), detect_s: rendered.elapsed().as_secs_f64() };
     let k = frame.intrinsics;
-    let nearest = Arc::new(NearestDepth::new(&frame.depth, k.width as usize, k.height as usize, range.max));
-    (Capture { role, index: 0, world_from_camera, range, frame, detections, nearest }, timing)
+    let readings = readings(&frame.depth, &classes, k.width as usize, range.max);
+    let nearest = Arc::new(NearestDepth::new(&readings, k.width as usize, k.height as usize));
+    (Capture { role, index: 0, world_from_camera, range, frame, detections, classes, readings, nearest }, timing)
 }
