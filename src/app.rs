@@ -54,7 +54,7 @@ impl Plugin for SimPlugin {
             .configure_sets(Startup, (SpawnSystems::World, SpawnSystems::Arms).chain())
             .add_schedule(take_in_bodies())
             .add_systems(FixedFirst, open_tick)
-            .add_systems(FixedUpdate, (physics_starts.after(SimSystems::Act).before(SimSystems::Physics), physics_ends.after(SimSystems::Physics).before(SimSystems::Audit)))
+            .add_systems(FixedUpdate, (physics_starts.after(crate::world::foliage::swing_leaves).before(SimSystems::Physics), physics_ends.after(SimSystems::Physics).before(SimSystems::Audit)))
             .configure_sets(
                 FixedUpdate,
                 (PhysicsSet::SyncBackend, PhysicsSet::StepSimulation, PhysicsSet::Writeback).in_set(SimSystems::Physics),
@@ -336,6 +336,29 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         .map(|c| c.tick)
         .collect();
     let attempts_with_wood = attempts.iter().filter(|(a, b)| wood_ticks.iter().any(|t| (*a..=*b).contains(t))).count();
+    let leaf_pushes = {
+        let mut pushes: Vec<&(u64, crate::scene::foliage::Push)> = world.resource::<crate::world::foliage::LeafSwings>().pushes.iter().filter(|(t, _)| *t <= status.end_tick).collect();
+        pushes.sort_by_key(|(t, p)| (p.leaf, *t));
+        // One push: the ticks in a row in which one leaf is pushed.
+        let mut counts = crate::metrics::LeafPushes::default();
+        let mut last: Option<(usize, u64)> = None;
+        let mut run_at_limit = false;
+        for (tick, push) in &pushes {
+            let continues = last.is_some_and(|(leaf, t)| leaf == push.leaf && t + 1 == *tick);
+            if !continues {
+                counts.total += 1;
+                counts.in_pick_attempts += attempts.iter().any(|(a, b)| (*a..=*b).contains(tick)) as u32;
+                run_at_limit = false;
+            }
+            if push.at_limit && !run_at_limit {
+                counts.at_limit += 1;
+                run_at_limit = true;
+            }
+            counts.largest_swing_deg = counts.largest_swing_deg.max(push.swing_rad.to_degrees());
+            last = Some((push.leaf, *tick));
+        }
+        counts
+    };
     let search_frames = world.resource::<EventLog>().0.iter().filter(|e| matches!(e.event, crate::sim::Event::Frame { camera: "search", .. })).count();
     let hpirc = settings.strategy.runs_hpirc().then(|| &world.resource::<crate::fsm::SearchArm>().attempts);
     // Planning time is HPIRC's, or the oracle's; G alone plans nothing but its approaches.
@@ -361,6 +384,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         search_frames: search_frames as u32,
         pick_attempts: attempts.len() as u32,
         pick_attempts_with_wood: attempts_with_wood as u32,
+        leaf_pushes,
         hpirc_attempts: hpirc.map(|a| a.len() as u32),
         hpirc_successes: hpirc.map(|a| a.iter().filter(|a| a.found).count() as u32),
         planning_time_ms: planned.map(|a| PlanningTime { total: a.iter().map(|a| a.planning_time_ms).fold(0.0, |t, ms| t + ms), per_attempt: a.iter().map(|a| a.planning_time_ms).collect() }),

@@ -195,7 +195,7 @@ fn an_hpirc_attempt_is_exported_and_replanned() {
     assert_eq!(replan["runs"].as_array().unwrap().len(), 5);
     assert!(replan["success_rate"].as_f64().unwrap() > 0.5, "{replan}");
     for r in replan["runs"].as_array().unwrap().iter().filter(|r| r["found"] == true) {
-        assert!(r["path_length_m"].as_f64().unwrap() > 0.0 && r["time_ms"].as_f64().unwrap() >= 0.0, "{r}");
+        assert!(r["path_length_m"].as_f64().unwrap() > 0.0 && r["time_ms"].as_f64().unwrap() > 0.0, "{r}");
     }
     // Bad input: one line, exit status 2.
     let out = pomona(&["hpirc", "replan", out_arg, "--view", "99"]);

@@ -199,7 +199,9 @@ fn rapier_numbers_bodies_and_colliders_in_the_order_the_scene_spawns_them() {
         };
         let collider_order: Vec<String> = colliders.colliders.iter().map(|(h, _)| name(colliders.collider_entity(h))).collect();
         let body_order: Vec<String> = bodies.bodies.iter().map(|(h, _)| name(bodies.rigid_body_entity(h))).collect();
-        let world_parts: Vec<String> = pomona::scene::layout::world_parts(&scene.spec, &scene.geometry).iter().map(|p| format!("{:?}", p.kind)).collect();
+        let all_parts: Vec<String> = pomona::scene::layout::world_parts(&scene.spec, &scene.geometry).iter().map(|p| format!("{:?}", p.kind)).collect();
+        // Leaves have no colliders: the foliage model is their physics.
+        let world_parts: Vec<String> = all_parts.into_iter().filter(|k| !k.starts_with("Leaf")).collect();
         let mut links = Vec::new();
         for (index, model) in scene.robots.iter().enumerate() {
             for (link, l) in model.links.iter().enumerate() {

@@ -186,7 +186,9 @@ fn mutated_urdfs_load_or_are_refused_cleanly() {
         assert_clean(&what, scene, run_limited(&["run", scene, "--headless", "--max-sim-time", "0.3"], Some(case), &what))
     });
     eprintln!("{} of {} mutated URDFs ran, the others were refused", ran.iter().filter(|r| **r).count(), ran.len());
-    assert!(ran.iter().any(|r| !r), "some mutations must be refused");
+    let n = ran.iter().filter(|r| **r).count();
+    // Both outcomes must occur, or the mutations test nothing.
+    assert!(n > 0 && n < ran.len(), "{n} of {} ran", ran.len());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -101,12 +101,12 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
     );
     let _ = writeln!(md, "Rates are pooled over the episodes, with 95 % Wilson score intervals. Times are simulated seconds, except planning (CPU milliseconds) and wall time.\n");
     let _ = writeln!(md, "Path per apple is G's TCP path per picked apple over the oracle's on the same scene and seed (median / p95, over the episodes where both picked some).\n");
-    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | accessible / in reach | picked / accessible | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | path per apple vs oracle | G wood contacts per episode | pick attempts touching wood | cycle s median / p95 | wall s per episode |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| scene | strategy | episodes | harvest rate | accessible / in reach | picked / accessible | coverage (seen / in reach) | HPIRC joined / tried | planning ms median / p95 | path per apple vs oracle | G wood contacts per episode | pick attempts touching wood | leaves pushed per attempt (largest swing) | cycle s median / p95 | wall s per episode |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for s in summaries {
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {:.1} |",
             s.scene,
             s.label(),
             s.episodes,
@@ -119,6 +119,7 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
             s.path_vs_oracle.as_ref().map_or_else(|| "not run".to_owned(), |p| spread(p, 2)),
             s.wood_contacts_per_episode,
             rate(&s.pick_attempts_with_wood),
+            s.leaf_pushes_per_attempt.map_or_else(|| "—".to_owned(), |p| format!("{p:.1} ({:.0}°)", s.largest_leaf_swing_deg)),
             spread(&s.cycle_time_s, 1),
             s.wall_time_s_per_episode
         );

@@ -68,6 +68,16 @@ pub struct Row {
     pub search_frames: u32,
     pub pick_attempts: u32,
     pub pick_attempts_with_wood: u32,
+    /// Leaves pushed aside: all, in pick attempts, to their limit; the largest swing (0 in
+    /// results written before leaves yielded).
+    #[serde(default)]
+    pub leaf_pushes: u32,
+    #[serde(default)]
+    pub leaf_pushes_in_attempts: u32,
+    #[serde(default)]
+    pub leaf_pushes_at_limit: u32,
+    #[serde(default)]
+    pub largest_leaf_swing_deg: f64,
     /// Empty for strategies without HPIRC.
     pub hpirc_attempts: Option<u32>,
     pub hpirc_successes: Option<u32>,
@@ -135,6 +145,10 @@ impl Row {
             search_frames: r.search_frames,
             pick_attempts: r.pick_attempts,
             pick_attempts_with_wood: r.pick_attempts_with_wood,
+            leaf_pushes: r.leaf_pushes.total,
+            leaf_pushes_in_attempts: r.leaf_pushes.in_pick_attempts,
+            leaf_pushes_at_limit: r.leaf_pushes.at_limit,
+            largest_leaf_swing_deg: r.leaf_pushes.largest_swing_deg,
             hpirc_attempts: r.hpirc_attempts,
             hpirc_successes: r.hpirc_successes,
             path_length_m: r.path_length_m.unwrap_or(0.0),
@@ -253,6 +267,11 @@ pub struct Summary {
     pub search_wood_contacts_per_episode: f64,
     /// REACHGRAB attempts in which G touched wood / all attempts, pooled.
     pub pick_attempts_with_wood: Rate,
+    /// Leaves pushed aside in pick attempts per attempt, pooled; those pushed to their limit
+    /// (the link went through) per episode; the largest swing of any leaf, degrees.
+    pub leaf_pushes_per_attempt: Option<f64>,
+    pub leaf_pushes_at_limit_per_episode: f64,
+    pub largest_leaf_swing_deg: f64,
     /// G's TCP path length per episode, metres.
     pub path_length_m: Spread,
     /// G's TCP path per picked apple over the oracle's on the same scene and seed, for the
@@ -309,6 +328,9 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
                 wood_contacts_per_episode: mean(&|r| r.collisions as f64),
                 search_wood_contacts_per_episode: mean(&|r| r.search_contacts_wood as f64),
                 pick_attempts_with_wood: Rate::new(sum(&|r| r.pick_attempts_with_wood as u64), sum(&|r| r.pick_attempts as u64)),
+                leaf_pushes_per_attempt: (sum(&|r| r.pick_attempts as u64) > 0).then(|| sum(&|r| r.leaf_pushes_in_attempts as u64) as f64 / sum(&|r| r.pick_attempts as u64) as f64),
+                leaf_pushes_at_limit_per_episode: mean(&|r| r.leaf_pushes_at_limit as f64),
+                largest_leaf_swing_deg: rows.iter().map(|r| r.largest_leaf_swing_deg).fold(0.0, f64::max),
                 path_length_m: Spread::of(rows.iter().map(|r| r.path_length_m).collect()),
                 path_vs_oracle: ran_oracle.then(|| Spread::of(rows.iter().filter_map(|r| Some(per_apple(r)? / oracle.get(&(r.scene.as_str(), r.leaves.as_str(), r.seed))?)).collect())),
                 cycle_time_s: Spread::of(rows.iter().filter_map(|r| r.cycle_time_s).collect()),

@@ -82,6 +82,8 @@ pub struct RunReport {
     /// Times G entered REACHGRAB, and how many of those times it touched wood before leaving it.
     pub pick_attempts: u32,
     pub pick_attempts_with_wood: u32,
+    /// Leaves the arms pushed aside (a push: the ticks in a row in which links push one leaf).
+    pub leaf_pushes: LeafPushes,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// Where the wall time went (`run --profile` prints it).
@@ -101,6 +103,19 @@ pub struct RunReport {
     /// few, with their ticks, in `accounting_first_breaches`.
     pub accounting_breaches: u64,
     pub accounting_first_breaches: Vec<(u64, String)>,
+}
+
+/// Leaves the arms' links pushed aside ([`scene::foliage`](crate::scene::foliage)).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LeafPushes {
+    /// Pushes in the whole episode, by either arm.
+    pub total: u32,
+    /// Pushes that began during a pick attempt (REACHGRAB).
+    pub in_pick_attempts: u32,
+    /// Pushes in which the leaf reached its swing limit and the link went through it.
+    pub at_limit: u32,
+    /// The largest swing of any leaf from where it hangs, degrees.
+    pub largest_swing_deg: f64,
 }
 
 /// An episode's wall time, split: ray casting (rendering the cameras' depth and colour),
@@ -293,6 +308,8 @@ impl fmt::Display for RunReport {
             writeln!(f, "hpirc     {successes} of {attempts} apples outside C joined to it, {ms:.0} ms planning (CPU)")?;
         }
         writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
+        let l = &self.leaf_pushes;
+        writeln!(f, "leaves    {} pushed aside ({} in pick attempts, {} to their limit), largest swing {:.0}°", l.total, l.in_pick_attempts, l.at_limit, l.largest_swing_deg)?;
         let s_wood = self.search_contacts.by_touched.get("wood").copied().unwrap_or(0);
         writeln!(f, "contacts  {} of S ({s_wood} with wood)", self.search_contacts.total)?;
         if let (Some((tick, first)), n) = (self.accounting_first_breaches.first(), self.accounting_breaches) {

@@ -87,8 +87,8 @@ mod tests {
         for seed in 0..10 {
             let (found, space) = solve(&scene, &hand, 3_000, seed);
             let path = found.unwrap_or_else(|e| panic!("seed {seed}: {e:?}"));
-            let at_wall = path.windows(2).any(|w| (w[0].x - 0.5) * (w[1].x - 0.5) <= 0.0);
-            assert!(at_wall, "the path crosses the wall");
+            // From the root, on the wall's near side, to the goal on its far side.
+            assert_eq!((path.first(), path.last()), (Some(&DVec3::new(0.1, 0.5, 0.5)), Some(&DVec3::new(0.9, 0.5, 0.5))), "seed {seed}");
             for w in path.windows(2) {
                 assert!(space.hand_free_along(w[0], w[1]), "seed {seed}: edge {:?} → {:?}", w[0], w[1]);
                 // Finer than the planner's step: the ball cover clears the wall all along.

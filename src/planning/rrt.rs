@@ -431,9 +431,11 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let first = rrt_connect(&w, &mut a, &mut b, Params { epsilon: 0.05, max_iterations: 10 }, &mut rng);
         assert_eq!(first, Err(Failure::BudgetExhausted { iterations: 10 }));
-        let grown = (a.len(), b.len());
+        let grown = (a.states().to_vec(), b.states().to_vec());
         let second = rrt_connect(&w, &mut a, &mut b, PARAMS, &mut rng).unwrap();
-        assert!(a.len() >= grown.0 && b.len() >= grown.1);
+        // The trees the first call grew are kept as they were, and the second grows on from them.
+        assert!(a.states().starts_with(&grown.0) && b.states().starts_with(&grown.1));
+        assert!(a.len() + b.len() > grown.0.len() + grown.1.len());
         assert_eq!((second.path.first(), second.path.last()), (Some(&START), Some(&GOAL)));
     }
 

@@ -4,7 +4,9 @@
 //! - `/tf` (`foxglove.FrameTransforms`): each arm link (`grasp/<link>`, `search/<link>`) and
 //!   each apple (`apple/<i>`) in `world`, at 10 Hz of simulated time and at the last tick;
 //! - `/scene` (`foxglove.SceneUpdate`): at the start, the tree, leaves, bin, ground and
-//!   pedestals in `world`, and the arms' links and the apples, each locked to its frame;
+//!   pedestals in `world`, and the arms' links and the apples, each locked to its frame; each
+//!   leaf the arms swing aside is an entity of its own (`leaf/<i>`), sent again at 10 Hz while
+//!   it moves;
 //! - `/graph` (`foxglove.SceneUpdate`): the harvest graph and S's trees whenever they changed:
 //!   red, blue and green nodes, connectivity and visibility edges; τa, τb and the path found;
 //! - `/grasp/color`, `/grasp/depth`, `/search/color`, `/search/depth` (`foxglove.RawImage`):
@@ -65,13 +67,15 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
     let parts = world_parts(&scene.spec, &scene.geometry);
     let mut playback = Playback::new(recording, scene)?;
     let tf_every = ((TF_PERIOD_S / dt).round() as u64).max(1);
-    send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, 0, &scene_update(0, dt, &parts, &playback.arms))?;
+    // Leaves that swing at some time are entities of their own, sent again as they move.
+    let swinging: BTreeSet<usize> = recording.ticks.iter().flat_map(|t| t.leaves.iter().map(|l| l.leaf)).collect();
+    send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, 0, &scene_update(0, dt, &parts, &swinging, &playback.arms))?;
     let mut graph = GraphView::default();
     for (k, tick) in recording.ticks.iter().enumerate() {
         // A hand's push of a branch acts first thing in its tick, before the cameras.
         if playback.take_turns(tick) {
-            let bent: Vec<Part> = parts.iter().map(|p| playback.bends.bent(p)).collect();
-            send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, tick.tick, &scene_update(tick.tick, dt, &bent, &playback.arms))?;
+            let bent: Vec<Part> = parts.iter().map(|p| playback.leaf_now(p)).collect();
+            send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, tick.tick, &scene_update(tick.tick, dt, &bent, &swinging, &playback.arms))?;
         }
         let mut changed = false;
         for event in &tick.events {
@@ -92,6 +96,11 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
         if k == 0 || tick.tick % tf_every == 0 || last {
             let apple_frames = playback.apples.iter().filter(|a| k == 0 || last || moved.contains(&apple_index(a.0)));
             send(&mut writer, &mut topics, "/tf", Schema::FrameTransforms, tick.tick, &transforms(tick.tick, dt, &playback.arms, &playback.q, apple_frames))?;
+            let moved = playback.take_moved_leaves();
+            if !moved.is_empty() {
+                let leaves: Vec<Value> = parts.iter().filter(|p| matches!(p.kind, PartKind::Leaf(i) if moved.contains(&i))).map(|p| leaf_entity(tick.tick, dt, &playback.leaf_now(p))).collect();
+                send(&mut writer, &mut topics, "/scene", Schema::SceneUpdate, tick.tick, &json!({"deletions": [], "entities": leaves}))?;
+            }
         }
     }
     writer.finish().map_err(fail)?;
@@ -112,6 +121,13 @@ pub struct Playback<'a> {
     apples: Vec<ApplePose>,
     /// Per arm, in the order of the scene's arms.
     q: Vec<Vec<f64>>,
+    /// The leaves' hinges, and the leaves swung now (their turn about the hinge).
+    foliage: crate::scene::foliage::Foliage,
+    swings: BTreeMap<usize, DQuat>,
+    /// `statics` with the swung leaves where they are, once asked for since they last moved.
+    swung_statics: Option<std::sync::Arc<crate::sensing::surfaces::SurfaceLayer>>,
+    /// Leaves whose swing changed since [`take_moved_leaves`](Self::take_moved_leaves).
+    moved_leaves: BTreeSet<usize>,
 }
 
 impl<'a> Playback<'a> {
@@ -125,13 +141,52 @@ impl<'a> Playback<'a> {
             Some(t) => arms.q_of(t)?,
             None => scene.robots.iter().map(|m| vec![0.0; m.actuated_joints().len()]).collect(),
         };
-        Ok(Self { arms, seed: recording.header.seed, statics: static_layer(&scene.spec, &scene.geometry), bends: crate::scene::bend::Bends::new(&scene.geometry), scene, apples, q })
+        Ok(Self {
+            arms,
+            seed: recording.header.seed,
+            statics: static_layer(&scene.spec, &scene.geometry),
+            bends: crate::scene::bend::Bends::new(&scene.geometry),
+            scene,
+            apples,
+            q,
+            foliage: crate::scene::foliage::Foliage::new(&scene.geometry),
+            swings: BTreeMap::new(),
+            swung_statics: None,
+            moved_leaves: BTreeSet::new(),
+        })
+    }
+
+    /// Leaf `part` (as `world_parts` gives it) where it is now: bent with its branch, swung.
+    pub fn leaf_now(&self, part: &Part) -> Part {
+        let bent = self.bends.bent(part);
+        match part.kind {
+            PartKind::Leaf(i) => Part { pose: self.foliage.swung_pose(i, bent.pose, self.swings.get(&i).copied().unwrap_or(DQuat::IDENTITY)), ..bent },
+            _ => bent,
+        }
+    }
+
+    /// The leaves whose swing changed since the last call, in index order.
+    pub fn take_moved_leaves(&mut self) -> BTreeSet<usize> {
+        std::mem::take(&mut self.moved_leaves)
     }
 
     /// `role`'s frame number `frame`, taken in the tick after the state held now: the camera's
     /// pose and the image, with that frame's own noise.
-    pub fn sensed(&self, role: ArmRole, frame: u64) -> (DAffine3, crate::sensing::camera::Frame) {
-        let surfaces = assemble(self.statics.clone(), self.apples.clone(), self.arms.links(&self.q));
+    pub fn sensed(&mut self, role: ArmRole, frame: u64) -> (DAffine3, crate::sensing::camera::Frame) {
+        if self.swung_statics.is_none() {
+            let parts = world_parts(&self.scene.spec, &self.scene.geometry);
+            let moved: Vec<(crate::sensing::Surface, crate::sensing::raycast::Shape)> = parts
+                .iter()
+                .filter(|p| matches!(p.kind, PartKind::Leaf(i) if self.swings.contains_key(&i)))
+                .map(|p| {
+                    let now = self.leaf_now(p);
+                    (crate::sensing::Surface::Part(p.kind), crate::sensing::primitive_shape(now.primitive, &now.pose))
+                })
+                .collect();
+            self.swung_statics = Some(if moved.is_empty() { self.statics.clone() } else { std::sync::Arc::new(self.statics.with_moved(&moved)) });
+        }
+        let statics = self.swung_statics.clone().expect("set above");
+        let surfaces = assemble(statics, self.apples.clone(), self.arms.links(&self.q));
         let (spec, world_from_camera) = self.arms.camera(role, &self.q[role_index(&self.arms, role)]);
         let seed = spec.noise.then(|| noise_seed(self.seed, role, frame));
         (world_from_camera, render_camera(&surfaces, &world_from_camera, spec, seed))
@@ -146,6 +201,7 @@ impl<'a> Playback<'a> {
         }
         if !turns.is_empty() {
             self.statics = crate::sensing::surfaces::bent_static_layer(&self.scene.spec, &self.scene.geometry, &self.bends);
+            self.swung_statics = None;
         }
         !turns.is_empty()
     }
@@ -156,6 +212,16 @@ impl<'a> Playback<'a> {
             if let Some(a) = self.apples.iter_mut().find(|a| a.0 == PartKind::Apple(b.apple)) {
                 a.1 = Pose { translation: glam::Vec3::from(b.translation).as_dvec3(), rotation: glam::Quat::from_array(b.rotation).as_dquat() };
             }
+        }
+        for l in &tick.leaves {
+            let swing = DQuat::from_array(l.swing.map(f64::from)).normalize();
+            if l.swing == [0.0, 0.0, 0.0, 1.0] {
+                self.swings.remove(&l.leaf);
+            } else {
+                self.swings.insert(l.leaf, swing);
+            }
+            self.moved_leaves.insert(l.leaf);
+            self.swung_statics = None;
         }
         self.q = self.arms.q_of(tick)?;
         Ok(tick.bodies.iter().map(|b| b.apple).collect())
@@ -329,15 +395,26 @@ fn entity(tick: u64, dt: f64, id: String, frame_id: String, frame_locked: bool, 
     e
 }
 
-/// The scene at the start: the static parts in `world`, and the arms' links and the apples
-/// locked to their frames (which `/tf` moves).
-fn scene_update(tick: u64, dt: f64, parts: &[Part], arms: &ArmPoser) -> Value {
-    let colour = |p: &Part| rgba(p.material.instance_color(p.kind.key()), if matches!(p.kind, PartKind::Leaf(_)) { 0.8 } else { 1.0 });
-    let statics: Vec<(&str, Value)> = parts.iter().filter(|p| !matches!(p.kind, PartKind::Apple(_))).flat_map(|p| primitives(p.primitive, p.pose.translation, p.pose.rotation, colour(p))).collect();
+/// A part's colour in the scene: its instance colour, leaves a little transparent.
+fn part_colour(p: &Part) -> Value {
+    rgba(p.material.instance_color(p.kind.key()), if matches!(p.kind, PartKind::Leaf(_)) { 0.8 } else { 1.0 })
+}
+
+/// A leaf that swings, as an entity of its own (`leaf/<i>`) in `world`.
+fn leaf_entity(tick: u64, dt: f64, leaf: &Part) -> Value {
+    entity(tick, dt, format!("leaf/{}", leaf.kind.key() & 0xFFFF_FFFF), "world".into(), false, primitives(leaf.primitive, leaf.pose.translation, leaf.pose.rotation, part_colour(leaf)))
+}
+
+/// The scene at the start: the static parts in `world` (each leaf of `swinging` an entity of
+/// its own), and the arms' links and the apples locked to their frames (which `/tf` moves).
+fn scene_update(tick: u64, dt: f64, parts: &[Part], swinging: &BTreeSet<usize>, arms: &ArmPoser) -> Value {
+    let apart = |p: &Part| matches!(p.kind, PartKind::Apple(_)) || matches!(p.kind, PartKind::Leaf(i) if swinging.contains(&i));
+    let statics: Vec<(&str, Value)> = parts.iter().filter(|p| !apart(p)).flat_map(|p| primitives(p.primitive, p.pose.translation, p.pose.rotation, part_colour(p))).collect();
     let mut entities = vec![entity(tick, dt, "scene".into(), "world".into(), false, statics)];
+    entities.extend(parts.iter().filter(|p| matches!(p.kind, PartKind::Leaf(i) if swinging.contains(&i))).map(|p| leaf_entity(tick, dt, p)));
     for p in parts.iter().filter(|p| matches!(p.kind, PartKind::Apple(_))) {
         let i = apple_index(p.kind);
-        entities.push(entity(tick, dt, format!("apple/{i}"), format!("apple/{i}"), true, primitives(p.primitive, DVec3::ZERO, DQuat::IDENTITY, colour(p))));
+        entities.push(entity(tick, dt, format!("apple/{i}"), format!("apple/{i}"), true, primitives(p.primitive, DVec3::ZERO, DQuat::IDENTITY, part_colour(p))));
     }
     for (spec, model) in arms.scene.spec.arms.iter().zip(&arms.scene.robots) {
         for link in &model.links {

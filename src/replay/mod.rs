@@ -60,16 +60,27 @@ pub struct BodyRecord {
     pub rotation: [f32; 4],
 }
 
+/// A leaf whose swing about its petiole changed in the tick: its turn from where it hangs
+/// (x, y, z, w; the identity once it is back at rest).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeafRecord {
+    pub leaf: usize,
+    pub swing: [f32; 4],
+}
+
 /// One fixed tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TickRecord {
     pub tick: u64,
     pub arms: Vec<ArmRecord>,
     pub bodies: Vec<BodyRecord>,
+    /// Leaves whose swing changed (none in recordings made before leaves yielded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub leaves: Vec<LeafRecord>,
     /// The tick's events, as `run --events` writes them.
     pub events: Vec<serde_json::Value>,
-    /// A digest of the simulation state after the tick: both arms, every apple's pose, and the
-    /// events so far.
+    /// A digest of the simulation state after the tick: both arms, every apple's pose, the
+    /// leaves' swings, and the events so far.
     pub checksum: u64,
 }
 
@@ -214,7 +225,7 @@ pub struct Divergence {
 pub fn first_divergence(expected: &[TickRecord], actual: &[TickRecord]) -> Option<Divergence> {
     for (e, a) in expected.iter().zip(actual) {
         let same_events = e.events.len() == a.events.len() && e.events.iter().zip(&a.events).all(|(x, y)| comparable(x) == comparable(y));
-        if e.checksum == a.checksum && e.arms == a.arms && e.bodies == a.bodies && same_events {
+        if e.checksum == a.checksum && e.arms == a.arms && e.bodies == a.bodies && e.leaves == a.leaves && same_events {
             continue;
         }
         let what = describe(e, a);
@@ -276,6 +287,7 @@ mod tests {
                 tick,
                 arms: vec![ArmRecord { role: "grasp".into(), q: vec![0.1 * tick as f64; 6], holding: None }],
                 bodies: vec![BodyRecord { apple: 2, translation: [tick as f32, 0.0, 1.0], rotation: [0.0, 0.0, 0.0, 1.0] }],
+                leaves: vec![],
                 events: if tick == 2 { vec![serde_json::json!({"event": "pick", "apple": 2})] } else { vec![] },
                 checksum: tick * 7,
             })

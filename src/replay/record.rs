@@ -1,4 +1,5 @@
-//! The recorder: after every fixed tick, both arms, the apples that moved, the tick's events and
+//! The recorder: after every fixed tick, both arms, the apples that moved, the leaves whose
+//! swing changed, the tick's events and
 //! a checksum of the state, appended to the run's [`Recorder`]. It runs only where a `Recorder`
 //! resource was inserted, and only reads, so a recorded run is the run it records.
 
@@ -6,7 +7,8 @@ use std::collections::HashMap;
 
 use bevy::prelude::*;
 
-use super::{ArmRecord, BodyRecord, FNV_START, Header, Recording, TickRecord, fnv1a};
+use super::{ArmRecord, BodyRecord, FNV_START, Header, LeafRecord, Recording, TickRecord, fnv1a};
+use crate::world::foliage::LeafSwings;
 use crate::robot::{Arm, Gripper};
 use crate::sim::{EventLog, SimClock};
 use crate::world::Apple;
@@ -35,7 +37,14 @@ impl Recorder {
 }
 
 /// Appends this tick's record. Runs last in the tick, after the clock has counted it.
-pub fn record_tick(mut recorder: ResMut<Recorder>, clock: Res<SimClock>, log: Res<EventLog>, arms: Query<(&Arm, Option<&Gripper>)>, apples: Query<(&Apple, &Transform)>) {
+pub fn record_tick(
+    mut recorder: ResMut<Recorder>,
+    clock: Res<SimClock>,
+    log: Res<EventLog>,
+    swings: Option<Res<LeafSwings>>,
+    arms: Query<(&Arm, Option<&Gripper>)>,
+    apples: Query<(&Apple, &Transform)>,
+) {
     let recorder = &mut *recorder;
     let mut hash = fnv1a(FNV_START, &clock.tick.to_le_bytes());
     let mut arm_records: Vec<ArmRecord> = arms
@@ -67,11 +76,21 @@ pub fn record_tick(mut recorder: ResMut<Recorder>, clock: Res<SimClock>, log: Re
             bodies.push(BodyRecord { apple: index, translation: t.translation.to_array(), rotation: t.rotation.to_array() });
         }
     }
+    let mut leaves = Vec::new();
+    if let Some(swings) = &swings {
+        for &leaf in &swings.changed {
+            let swing = swings.foliage.swing(leaf);
+            for c in swing.to_array() {
+                hash = fnv1a(hash, &c.to_bits().to_le_bytes());
+            }
+            leaves.push(LeafRecord { leaf, swing: swing.as_quat().to_array() });
+        }
+    }
     let events: Vec<serde_json::Value> = log.0[recorder.events_seen..].iter().map(|e| serde_json::to_value(e).expect("events serialise")).collect();
     recorder.events_seen = log.0.len();
     for e in &events {
         recorder.events_digest = fnv1a(recorder.events_digest, super::comparable(e).to_string().as_bytes());
     }
     hash = fnv1a(hash, &recorder.events_digest.to_le_bytes());
-    recorder.ticks.push(TickRecord { tick: clock.tick, arms: arm_records, bodies, events, checksum: hash });
+    recorder.ticks.push(TickRecord { tick: clock.tick, arms: arm_records, bodies, leaves, events, checksum: hash });
 }

@@ -90,12 +90,18 @@ pub struct Moment {
     pub search_state: String,
     /// Apples at rest in the bin by then.
     pub picked: usize,
+    /// The leaves swung aside then: their turn about the petiole (x, y, z, w), by scene index.
+    pub leaves: Swings,
 }
+
+/// Leaves swung aside: their turn about the petiole (x, y, z, w), by scene index.
+pub type Swings = BTreeMap<usize, [f32; 4]>;
 
 #[derive(Clone, Debug)]
 struct Keyframe {
     apples: Vec<ApplePose>,
     graph: GraphView,
+    leaves: Swings,
 }
 
 /// A recording with its keyframes and, per tick, both machines' states and the apples picked.
@@ -112,7 +118,7 @@ impl Timeline {
     /// `apples`: every apple's pose at the start, in scene order.
     pub fn new(recording: Recording, apples: Vec<ApplePose>) -> Self {
         let mut keyframes = Vec::with_capacity(recording.ticks.len() / KEYFRAME_TICKS + 1);
-        let (mut apples, mut graph) = (apples, GraphView::default());
+        let (mut apples, mut graph, mut leaves) = (apples, GraphView::default(), Swings::new());
         let mut names: Vec<String> = vec![String::new()];
         let id = |names: &mut Vec<String>, s: &str| names.iter().position(|n| n == s).unwrap_or_else(|| {
             names.push(s.to_owned());
@@ -124,9 +130,9 @@ impl Timeline {
         for (k, tick) in recording.ticks.iter().enumerate() {
             turns.extend(tick.branch_turns().into_iter().map(|t| (k, t)));
             if k % KEYFRAME_TICKS == 0 {
-                keyframes.push(Keyframe { apples: apples.clone(), graph: graph.clone() });
+                keyframes.push(Keyframe { apples: apples.clone(), graph: graph.clone(), leaves: leaves.clone() });
             }
-            apply(tick, &mut apples, &mut graph);
+            apply(tick, &mut apples, &mut graph, &mut leaves);
             for e in &tick.events {
                 match e.get("event").and_then(Value::as_str) {
                     Some("state") => g = id(&mut names, e["to"].as_str().unwrap_or("")),
@@ -160,9 +166,9 @@ impl Timeline {
     pub fn moment(&self, k: usize) -> Option<Moment> {
         let k = k.min(self.len().checked_sub(1)?);
         let key = &self.keyframes[k / KEYFRAME_TICKS];
-        let (mut apples, mut graph) = (key.apples.clone(), key.graph.clone());
+        let (mut apples, mut graph, mut leaves) = (key.apples.clone(), key.graph.clone(), key.leaves.clone());
         for tick in &self.recording.ticks[k / KEYFRAME_TICKS * KEYFRAME_TICKS..=k] {
-            apply(tick, &mut apples, &mut graph);
+            apply(tick, &mut apples, &mut graph, &mut leaves);
         }
         let (g, s, picked) = self.states[k];
         let tick = &self.recording.ticks[k];
@@ -175,6 +181,7 @@ impl Timeline {
             grasp_state: self.state_names[g as usize].clone(),
             search_state: self.state_names[s as usize].clone(),
             picked: picked as usize,
+            leaves,
         })
     }
 
@@ -202,11 +209,18 @@ impl Timeline {
     }
 }
 
-/// One tick's record applied to the apples and the graph.
-fn apply(tick: &super::TickRecord, apples: &mut [ApplePose], graph: &mut GraphView) {
+/// One tick's record applied to the apples, the graph and the leaves.
+fn apply(tick: &super::TickRecord, apples: &mut [ApplePose], graph: &mut GraphView, leaves: &mut Swings) {
     for b in &tick.bodies {
         if let Some(a) = apples.get_mut(b.apple) {
             *a = (b.translation, b.rotation);
+        }
+    }
+    for l in &tick.leaves {
+        if l.swing == [0.0, 0.0, 0.0, 1.0] {
+            leaves.remove(&l.leaf);
+        } else {
+            leaves.insert(l.leaf, l.swing);
         }
     }
     for e in &tick.events {
@@ -216,7 +230,7 @@ fn apply(tick: &super::TickRecord, apples: &mut [ApplePose], graph: &mut GraphVi
 
 #[cfg(test)]
 mod tests {
-    use super::super::{BodyRecord, Header, TickRecord};
+    use super::super::{BodyRecord, Header, LeafRecord, TickRecord};
     use super::*;
     use crate::planning::hpirc::{GrownNodes, TreesView};
     use serde_json::json;
@@ -241,9 +255,14 @@ mod tests {
                 if t == 400 {
                     events.push(json!({"event": "rest", "apple": 0, "in_bin": true}));
                 }
-                // Apple 0 moves every 7th tick.
+                // Apple 0 moves every 7th tick; leaf 3 swings from tick 100 and is back at rest at 290.
                 let bodies = if t % 7 == 0 { vec![BodyRecord { apple: 0, translation: [t as f32, 0.0, 0.0], rotation: [0.0, 0.0, 0.0, 1.0] }] } else { vec![] };
-                TickRecord { tick: t, arms: vec![], bodies, events, checksum: 0 }
+                let leaves = match t {
+                    100..290 if t % 3 == 0 => vec![LeafRecord { leaf: 3, swing: [0.0, (t as f32 / 1000.0).sin(), 0.0, (t as f32 / 1000.0).cos()] }],
+                    290 => vec![LeafRecord { leaf: 3, swing: [0.0, 0.0, 0.0, 1.0] }],
+                    _ => vec![],
+                };
+                TickRecord { tick: t, arms: vec![], bodies, leaves, events, checksum: 0 }
             })
             .collect();
         Recording { header, ticks }
@@ -252,12 +271,12 @@ mod tests {
     #[test]
     fn a_moment_is_the_records_up_to_it_whatever_keyframe_it_starts_from() {
         let timeline = Timeline::new(recording(1000), vec![([9.0; 3], [0.0, 0.0, 0.0, 1.0]); 2]);
-        let (mut apples, mut graph) = (vec![([9.0; 3], [0.0, 0.0, 0.0, 1.0]); 2], GraphView::default());
+        let (mut apples, mut graph, mut leaves) = (vec![([9.0; 3], [0.0, 0.0, 0.0, 1.0]); 2], GraphView::default(), Swings::new());
         for (k, tick) in timeline.recording.ticks.iter().enumerate() {
-            apply(tick, &mut apples, &mut graph);
+            apply(tick, &mut apples, &mut graph, &mut leaves);
             if k % 37 == 0 || k % KEYFRAME_TICKS == 0 || k % KEYFRAME_TICKS == KEYFRAME_TICKS - 1 {
                 let m = timeline.moment(k).unwrap();
-                assert_eq!((&m.apples, &m.graph), (&apples, &graph), "tick {k}");
+                assert_eq!((&m.apples, &m.graph, &m.leaves), (&apples, &graph, &leaves), "tick {k}");
             }
         }
         let m = timeline.moment(350).unwrap();

@@ -4,6 +4,7 @@
 
 pub mod bend;
 pub mod edit;
+pub mod foliage;
 pub mod layout;
 mod locate;
 mod material;

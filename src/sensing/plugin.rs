@@ -11,7 +11,7 @@ use super::camera::{DepthRange, Frame};
 use super::classify::{PixelClass, classify, readings};
 use super::detect::{Detection, detect};
 use super::nearest::NearestDepth;
-use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
+use super::surfaces::{ApplePose, LinkPose, Surface, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
 use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
 use crate::scene::layout::{PartKind, Pose};
@@ -20,14 +20,16 @@ use crate::world::WorldPart;
 
 pub fn plugin(app: &mut App) {
     let scene = app.world().resource::<CurrentScene>().0.clone();
-    app.insert_resource(StaticSurfaces { layer: static_layer(&scene.spec, &scene.geometry), turns: 0 }).init_resource::<SensorFrames>();
+    app.insert_resource(StaticSurfaces { layer: static_layer(&scene.spec, &scene.geometry), turns: 0, swung: None }).init_resource::<SensorFrames>();
 }
 
-/// The static layer, as of this many turns of hands on the tree's branches.
+/// The static layer, as of this many turns of hands on the tree's branches, and the same with
+/// the swung leaves where they are, as of that version of the swings.
 #[derive(Resource, Debug)]
 struct StaticSurfaces {
     layer: Arc<SurfaceLayer>,
     turns: u64,
+    swung: Option<(u64, Arc<SurfaceLayer>)>,
 }
 
 /// Frames rendered so far by each arm's camera: numbers each frame's noise draw.
@@ -43,9 +45,9 @@ pub fn surfaces(world: &mut World) -> Surfaces {
     if world.resource::<StaticSurfaces>().turns != turns {
         let scene = world.resource::<CurrentScene>().0.clone();
         let layer = bent_static_layer(&scene.spec, &scene.geometry, &world.resource::<crate::world::hand::TreeBends>().bends);
-        *world.resource_mut::<StaticSurfaces>() = StaticSurfaces { layer, turns };
+        *world.resource_mut::<StaticSurfaces>() = StaticSurfaces { layer, turns, swung: None };
     }
-    let static_layer = world.resource::<StaticSurfaces>().layer.clone();
+    let static_layer = with_swung_leaves(world);
     let apples: Vec<ApplePose> = world
         .query::<(&WorldPart, &Transform)>()
         .iter(world)
@@ -61,6 +63,33 @@ pub fn surfaces(world: &mut World) -> Surfaces {
         }
     }
     assemble(static_layer, apples, links)
+}
+
+/// The static layer with the leaves the arms swung where they are now: refitted from the layer
+/// at rest once per change of the swings, not rebuilt.
+fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
+    let Some(swings) = world.get_resource::<crate::world::foliage::LeafSwings>() else { return world.resource::<StaticSurfaces>().layer.clone() };
+    let cached = &world.resource::<StaticSurfaces>().swung;
+    if let Some((version, layer)) = cached
+        && *version == swings.version
+    {
+        return layer.clone();
+    }
+    let tree = world.resource::<crate::world::hand::TreeBends>();
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let parts = crate::scene::layout::world_parts(&scene.spec, &scene.geometry);
+    let moved: Vec<(Surface, crate::sensing::raycast::Shape)> = swings
+        .foliage
+        .swung()
+        .filter_map(|i| {
+            let part = parts.iter().find(|p| p.kind == PartKind::Leaf(i))?;
+            Some((Surface::Part(part.kind), crate::sensing::primitive_shape(part.primitive, &swings.pose(tree, i)?)))
+        })
+        .collect();
+    let version = swings.version;
+    let layer = if moved.is_empty() { world.resource::<StaticSurfaces>().layer.clone() } else { Arc::new(world.resource::<StaticSurfaces>().layer.with_moved(&moved)) };
+    world.resource_mut::<StaticSurfaces>().swung = Some((version, layer.clone()));
+    layer
 }
 
 /// One camera frame with the pose it was taken from and the apples detected in it.

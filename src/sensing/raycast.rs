@@ -178,6 +178,39 @@ impl RayScene {
         }
     }
 
+    /// The scene with the primitives `moved` names (by the index they were built with) replaced,
+    /// and its BVH refitted: the same tree, each node's box grown or shrunk round what it now
+    /// holds, bottom up. Cheaper than a rebuild for a few primitives moved a little (leaves
+    /// swung aside); the casts' answers are exact either way.
+    pub fn refitted(&self, moved: &[(u32, Shape)]) -> Self {
+        let mut scene = self.clone();
+        let mut at = vec![0u32; self.ids.len()];
+        for (k, &id) in self.ids.iter().enumerate() {
+            at[id as usize] = k as u32;
+        }
+        for &(id, shape) in moved {
+            let k = at[id as usize] as usize;
+            let (lo, hi) = shape.bounds();
+            scene.shapes[k] = shape;
+            scene.bounds[k] = (lo.into(), hi.into());
+        }
+        // Children follow their parents in the list: walking it backwards meets them first.
+        for n in (0..scene.nodes.len()).rev() {
+            let node = scene.nodes[n];
+            let (min, max) = if node.count > 0 {
+                scene.bounds[node.first as usize..(node.first + node.count) as usize].iter().fold((Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)), |(a, b), &(lo, hi)| (a.min(lo), b.max(hi)))
+            } else if node.first > 0 {
+                let (l, r) = (scene.nodes[node.first as usize], scene.nodes[node.first as usize + 1]);
+                (l.min.min(r.min), l.max.max(r.max))
+            } else {
+                continue;
+            };
+            scene.nodes[n].min = min;
+            scene.nodes[n].max = max;
+        }
+        scene
+    }
+
     /// Each primitive's axis-aligned bounding box.
     pub fn primitive_bounds(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
         self.bounds.iter().map(|&(min, max)| (min.into(), max.into()))
@@ -504,6 +537,36 @@ mod tests {
             hits += fast.is_some() as usize;
         }
         assert!(hits > 2_000, "only {hits} hits: the test scene is too sparse to mean anything");
+    }
+
+    /// Moving a tenth of the primitives and refitting answers every ray as a scene built anew
+    /// from the moved list does.
+    #[test]
+    fn a_refitted_scene_agrees_with_one_built_anew() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let mut shapes = random_shapes(&mut rng);
+        let scene = RayScene::new(&shapes);
+        let offset = Vec3::new(0.3, -0.2, 0.1);
+        let moved: Vec<(u32, Shape)> = (0..shapes.len()).step_by(10).map(|i| {
+            let shape = match shapes[i] {
+                Shape::Sphere { center, radius } => Shape::Sphere { center: center + offset, radius },
+                Shape::Capsule { a, b, radius } => Shape::Capsule { a: a + offset, b: b + offset, radius },
+                Shape::Cuboid { center, rotation, half_extents } => Shape::Cuboid { center: center + offset, rotation, half_extents },
+            };
+            (i as u32, shape)
+        }).collect();
+        for &(i, shape) in &moved {
+            shapes[i as usize] = shape;
+        }
+        let (refitted, rebuilt) = (scene.refitted(&moved), RayScene::new(&shapes));
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let dir = Vec3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), 1.0).normalize();
+            let a = refitted.cast(Vec3::ZERO, dir, 0.0, 10.0);
+            assert_eq!(a.map(|h| (h.id, h.t)), rebuilt.cast(Vec3::ZERO, dir, 0.0, 10.0).map(|h| (h.id, h.t)));
+            hits += a.is_some_and(|h| moved.iter().any(|m| m.0 == h.id)) as usize;
+        }
+        assert!(hits > 100, "only {hits} hits on moved primitives");
     }
 
     #[test]

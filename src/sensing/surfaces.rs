@@ -47,6 +47,19 @@ impl SurfaceLayer {
     }
 }
 
+impl SurfaceLayer {
+    /// The layer with the primitives of the parts `moved` names at their new shapes (the BVH
+    /// refitted, not rebuilt): the static layer with its swung leaves where they are now.
+    pub fn with_moved(&self, moved: &[(Surface, Shape)]) -> SurfaceLayer {
+        let changes: Vec<(u32, Shape)> = moved.iter().filter_map(|(owner, shape)| Some((self.owners.iter().position(|o| o == owner)? as u32, *shape))).collect();
+        let mut shapes = self.shapes.clone();
+        for &(i, shape) in &changes {
+            shapes[i as usize] = shape;
+        }
+        SurfaceLayer { scene: self.scene.refitted(&changes), shapes, materials: self.materials.clone(), colors: self.colors.clone(), owners: self.owners.clone() }
+    }
+}
+
 /// Every surface at one instant: the static layer and the moving one.
 #[derive(Debug)]
 pub struct Surfaces {

@@ -141,7 +141,9 @@ fn show(
     mut parts: Query<(&WorldPart, &mut Transform)>,
     scene: Res<crate::sim::CurrentScene>,
     mut tree: ResMut<crate::world::hand::TreeBends>,
+    swings: Res<crate::world::foliage::LeafSwings>,
     mut turns_shown: Local<usize>,
+    mut leaves_shown: Local<crate::replay::timeline::Swings>,
 ) {
     if player.shown == Some(player.at) {
         return;
@@ -169,13 +171,24 @@ fn show(
         }
     }
     for (part, mut transform) in &mut parts {
-        if let PartKind::Apple(i) = part.kind
-            && let Some((t, r)) = moment.apples.get(i)
-        {
-            transform.translation = Vec3::from(*t);
-            transform.rotation = Quat::from_array(*r);
+        match part.kind {
+            PartKind::Apple(i) => {
+                if let Some((t, r)) = moment.apples.get(i) {
+                    transform.translation = Vec3::from(*t);
+                    transform.rotation = Quat::from_array(*r);
+                }
+            }
+            // Leaves swung aside then, and those swung when last shown (back at rest now).
+            PartKind::Leaf(i) if moment.leaves.contains_key(&i) || leaves_shown.contains_key(&i) => {
+                let swing = moment.leaves.get(&i).map_or(glam::DQuat::IDENTITY, |q| glam::DQuat::from_array(q.map(f64::from)).normalize());
+                if let Some(rest) = tree.pose_now(part.kind) {
+                    *transform = crate::world::pose_to_transform(swings.foliage.swung_pose(i, rest, swing));
+                }
+            }
+            _ => {}
         }
     }
+    *leaves_shown = moment.leaves.clone();
     player.shown = Some(player.at);
     shown.0 = Some(moment);
 }

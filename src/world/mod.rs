@@ -1,7 +1,8 @@
 //! Spawns the scene's tree, leaves, apples, bin and ground as Rapier bodies.
 //!
-//! Branches and leaves are colliders of one fixed `TreeBody`; each apple is a dynamic ball hanging
-//! from its stem by a spherical joint to the tree. Collision groups keep leaves and wood from
+//! Branches are colliders of one fixed `TreeBody`; leaves are parts of it without colliders,
+//! moved by the foliage model (`foliage`), which is their physics; each apple is a dynamic ball
+//! hanging from its stem by a spherical joint to the tree. Collision groups keep wood from
 //! pushing apples: an apple touches only the ground, the bin, other apples and the arms.
 
 use bevy::prelude::*;
@@ -12,10 +13,11 @@ use crate::scene::layout::{Part, PartKind, Pose, Primitive, world_parts};
 use crate::scene::tree::stem_top;
 use crate::scene::Material;
 
+pub mod foliage;
 pub mod hand;
 
 pub(crate) fn plugin(app: &mut App) {
-    app.add_plugins(hand::plugin)
+    app.add_plugins((hand::plugin, foliage::plugin))
         .init_resource::<Harvest>()
         .add_systems(Startup, spawn_world.in_set(crate::sim::SpawnSystems::World))
         .add_systems(FixedUpdate, settle_falling_apples.in_set(SimSystems::Settle));
@@ -175,8 +177,14 @@ fn spawn_world(world: &mut World) {
             PartKind::Ground | PartKind::BinWall(_) | PartKind::Pedestal(_) => {
                 spawn_body(world, (Name::new(format!("{kind:?}")), RigidBody::Fixed, common));
             }
-            PartKind::Branch(_) | PartKind::Leaf(_) => {
+            PartKind::Branch(_) => {
                 spawn_body(world, (common, ChildOf(tree)));
+            }
+            // A leaf's physics is the foliage model's (`foliage`): no Rapier collider, which
+            // Rapier would fold into the tree body's mass properties again at every swing, and
+            // no parent, whose whole hierarchy each swing would mark for transform propagation.
+            PartKind::Leaf(_) => {
+                world.spawn((WorldPart { kind, primitive, material }, pose_to_transform(pose)));
             }
             PartKind::Apple(index) => {
                 let apple = &scene.geometry.apples[index];
