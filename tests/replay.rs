@@ -119,6 +119,12 @@ fn the_shipped_demos_still_reproduce() {
         let (code, out, err) = pomona(&["replay", demo, "--verify"]);
         assert_eq!(code, Some(0), "{demo}: {err}");
         assert!(out.contains("verified"), "{out}");
+        // The arms push leaves aside in both, and the recordings carry the swings (which the
+        // verification compares).
+        let bytes = std::fs::read(common::repo_path(demo)).unwrap();
+        let recording = pomona::replay::Recording::decode(&bytes, demo).unwrap();
+        let swings = recording.ticks.iter().map(|t| t.leaves.len()).sum::<usize>();
+        assert!(swings > 100, "{demo}: {swings} changes of a leaf's swing recorded");
     }
 }
 
