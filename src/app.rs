@@ -397,7 +397,7 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         time_split_s: {
             let split = world.resource::<crate::sim::TimeSplit>();
             let planning = planned.map_or(0.0, |a| a.iter().map(|a| a.planning_time_ms).sum::<f64>() / 1e3);
-            crate::metrics::WallSplit::new(wall_time_s, split.ray_casting_s, split.detection_s, planning, split.physics_s)
+            crate::metrics::WallSplit::new(wall_time_s, split, planning)
         },
         state_time_s: Some(harvester.state_ticks.iter().map(|(k, t)| ((*k).to_owned(), *t as f64 * settings.timestep_s)).collect()),
         cycle_time_s: harvester

@@ -138,6 +138,8 @@ pub struct TimeSplit {
     pub ray_casting_s: f64,
     pub detection_s: f64,
     pub physics_s: f64,
+    /// The leaves' swings (`world::foliage`) and the refits of the cameras' layer for them.
+    pub leaves_s: f64,
     /// When the current tick's physics began.
     pub physics_started: Option<std::time::Instant>,
 }

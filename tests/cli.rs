@@ -237,7 +237,7 @@ fn bench_rows_do_not_depend_on_the_number_of_jobs_and_the_summary_comes_from_the
             .cloned()
             .map(|mut r| {
                 r.planning_time_ms.clear();
-                for t in [&mut r.wall_time_s, &mut r.wall_ray_casting_s, &mut r.wall_detection_s, &mut r.wall_planning_s, &mut r.wall_physics_s, &mut r.wall_other_s] {
+                for t in [&mut r.wall_time_s, &mut r.wall_ray_casting_s, &mut r.wall_detection_s, &mut r.wall_planning_s, &mut r.wall_physics_s, &mut r.wall_leaves_s, &mut r.wall_other_s] {
                     *t = 0.0;
                 }
                 r

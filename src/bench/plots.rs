@@ -96,12 +96,7 @@ pub fn plots(summaries: &[Summary], rows: &[Row]) -> Result<Vec<Plot>, String> {
 
 fn encode_png(rgb: &[u8]) -> Result<Vec<u8>, String> {
     let mut bytes = Vec::new();
-    let mut encoder = png::Encoder::new(&mut bytes, SIZE.0, SIZE.1);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-    writer.write_image_data(rgb).map_err(|e| e.to_string())?;
-    writer.finish().map_err(|e| e.to_string())?;
+    crate::sensing::output::encode_png(&mut bytes, SIZE.0, SIZE.1, png::ColorType::Rgb, png::BitDepth::Eight, rgb).map_err(|e| e.to_string())?;
     Ok(bytes)
 }
 

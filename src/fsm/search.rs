@@ -491,7 +491,10 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
 ///   (Holding it to the hand's rule refuses nearly every pose: the wrist and forearm sit behind
 ///   S's camera, where no frame, S's or G's, looks.)
 ///
-/// G's arm, in those frames, blocks like anything else.
+/// G's arm, in those frames, blocks S's hand like anything else. The arms, where the frames
+/// show them as they stood then, do not block S's links (a self filter, [`Capture::robot`];
+/// the arms keep off each other by their kinematics): unfiltered, the arms' links in G's
+/// frames refused most of S's moves on orchard trees.
 pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     let hand = arm_facts(world).search_hand;
     if world.resource::<SearchSwept>().0.is_empty() {
@@ -515,11 +518,14 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
         p.z <= near_field && p.truncate().length() <= near_field
     };
     let hand_ok = |c: DVec3, r: f64| swept.iter().any(|&(s, rs)| rs >= r && s.distance(c) <= SWEPT_TOLERANCE_M + (rs - r)) || in_near_field(c) || seen_free(&views, c, r);
-    let arm_ok = |c: DVec3, r: f64| !views.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
+    // The arms, where the frames show them, are not in the links' way ([`Capture::robot`]).
+    let self_filtered: Vec<DepthView> = views.iter().zip(&frames).map(|(&v, f)| DepthView { ignore: Some(&f.robot), ..v }).collect();
+    let arm_ok = |c: DVec3, r: f64| !self_filtered.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
     let free = joint_path(&q, goal).iter().all(|qi| {
         let (link_balls, hand_balls) = search_balls(world, &hand, qi);
         hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
+    drop(self_filtered);
     drop(views);
     drop(strict);
     world.resource_mut::<super::look::KeptFrames>().0 = frames;

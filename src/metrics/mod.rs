@@ -119,25 +119,29 @@ pub struct LeafPushes {
 }
 
 /// An episode's wall time, split: ray casting (rendering the cameras' depth and colour),
-/// detection, HPIRC's planning (its thread's CPU time), physics (Rapier), and the rest (the state
-/// machines, the audit, Bevy's scheduling and the episode loop).
+/// detection, HPIRC's planning (its thread's CPU time), physics (Rapier), the leaves' swings
+/// (and the refits of the cameras' layer for them: what yielding leaves cost over fixed ones),
+/// and the rest (the state machines, the audit, Bevy's scheduling and the episode loop).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct WallSplit {
     pub ray_casting: f64,
     pub detection: f64,
     pub planning: f64,
     pub physics: f64,
+    #[serde(default)]
+    pub leaves: f64,
     pub other: f64,
 }
 
 impl WallSplit {
-    pub fn new(wall: f64, ray_casting: f64, detection: f64, planning: f64, physics: f64) -> Self {
-        WallSplit { ray_casting, detection, planning, physics, other: (wall - ray_casting - detection - planning - physics).max(0.0) }
+    pub fn new(wall: f64, split: &crate::sim::TimeSplit, planning: f64) -> Self {
+        let known = split.ray_casting_s + split.detection_s + planning + split.physics_s + split.leaves_s;
+        WallSplit { ray_casting: split.ray_casting_s, detection: split.detection_s, planning, physics: split.physics_s, leaves: split.leaves_s, other: (wall - known).max(0.0) }
     }
 
     /// The parts, named, in order.
-    pub fn parts(&self) -> [(&'static str, f64); 5] {
-        [("ray casting", self.ray_casting), ("detection", self.detection), ("planning (HPIRC)", self.planning), ("physics", self.physics), ("other", self.other)]
+    pub fn parts(&self) -> [(&'static str, f64); 6] {
+        [("ray casting", self.ray_casting), ("detection", self.detection), ("planning (HPIRC)", self.planning), ("physics", self.physics), ("leaves", self.leaves), ("other", self.other)]
     }
 }
 

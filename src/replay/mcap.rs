@@ -9,9 +9,10 @@
 //!   it moves;
 //! - `/graph` (`foxglove.SceneUpdate`): the harvest graph and S's trees whenever they changed:
 //!   red, blue and green nodes, connectivity and visibility edges; τa, τb and the path found;
-//! - `/grasp/color`, `/grasp/depth`, `/search/color`, `/search/depth` (`foxglove.RawImage`):
-//!   every frame an arm took, rendered again from the recorded poses with the frame's own noise:
-//!   the images the arms sensed (`rgb8`, and `16UC1` millimetres as in `depth.png`);
+//! - `/grasp/color`, `/grasp/depth`, `/search/color`, `/search/depth`
+//!   (`foxglove.CompressedImage`, PNG): every frame an arm took, rendered again from the
+//!   recorded poses with the frame's own noise: the images the arms sensed (8-bit sRGB, and
+//!   16-bit millimetres, 0 = no return, as in `depth.png`);
 //! - `/log` (`foxglove.Log`): every event of the run, one JSON object each; state changes of
 //!   either machine at level INFO, contacts at WARNING.
 //!
@@ -53,6 +54,8 @@ pub type Counts = BTreeMap<String, u64>;
 /// names the output in errors.
 pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: W, name: &str) -> Result<Counts, ExportError> {
     let fail = |e: ::mcap::McapError| ExportError::Write(name.to_owned(), e.to_string());
+    // Chunks go uncompressed: the mcap crate's codecs (zstd, lz4) are C libraries, and the
+    // bulk, the images, is PNG already.
     let mut writer = ::mcap::WriteOptions::new().compression(None).profile("").create(out).map_err(fail)?;
     let mut topics = Topics::default();
     let mut counts = Counts::new();
@@ -81,8 +84,8 @@ pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: 
         for event in &tick.events {
             if let Some((role, frame)) = frame_event(event) {
                 let (_, image) = playback.sensed(role, frame);
-                for (kind, message) in raw_images(tick.tick, dt, role, &image) {
-                    send(&mut writer, &mut topics, &format!("/{}/{kind}", role.name()), Schema::RawImage, tick.tick, &message)?;
+                for (kind, message) in compressed_images(tick.tick, dt, role, &image) {
+                    send(&mut writer, &mut topics, &format!("/{}/{kind}", role.name()), Schema::CompressedImage, tick.tick, &message)?;
                 }
             }
             send(&mut writer, &mut topics, "/log", Schema::Log, tick.tick, &log_message(tick.tick, dt, event))?;
@@ -175,15 +178,11 @@ impl<'a> Playback<'a> {
     pub fn sensed(&mut self, role: ArmRole, frame: u64) -> (DAffine3, crate::sensing::camera::Frame) {
         if self.swung_statics.is_none() {
             let parts = world_parts(&self.scene.spec, &self.scene.geometry);
-            let moved: Vec<(crate::sensing::Surface, crate::sensing::raycast::Shape)> = parts
-                .iter()
-                .filter(|p| matches!(p.kind, PartKind::Leaf(i) if self.swings.contains_key(&i)))
-                .map(|p| {
-                    let now = self.leaf_now(p);
-                    (crate::sensing::Surface::Part(p.kind), crate::sensing::primitive_shape(now.primitive, &now.pose))
-                })
-                .collect();
-            self.swung_statics = Some(if moved.is_empty() { self.statics.clone() } else { std::sync::Arc::new(self.statics.with_moved(&moved)) });
+            let swung = parts.iter().filter_map(|p| match p.kind {
+                PartKind::Leaf(i) if self.swings.contains_key(&i) => Some((i, self.leaf_now(p).pose)),
+                _ => None,
+            });
+            self.swung_statics = Some(crate::sensing::surfaces::with_leaves_at(&self.statics, &parts, swung.collect::<Vec<_>>()));
         }
         let statics = self.swung_statics.clone().expect("set above");
         let surfaces = assemble(statics, self.apples.clone(), self.arms.links(&self.q));
@@ -313,13 +312,15 @@ pub fn frame_event(event: &Value) -> Option<(ArmRole, u64)> {
     Some((role, event.get("frame")?.as_u64()?))
 }
 
-fn raw_images(tick: u64, dt: f64, role: ArmRole, frame: &crate::sensing::camera::Frame) -> [(&'static str, Value); 2] {
-    let (w, h) = (frame.intrinsics.width, frame.intrinsics.height);
+/// A frame's colour and depth as `foxglove.CompressedImage` PNGs ([`color_png`] and
+/// [`depth_png`]: 16-bit millimetres, 0 = no return, as `sense` writes `depth.png`).
+///
+/// [`color_png`]: crate::sensing::output::color_png
+/// [`depth_png`]: crate::sensing::output::depth_png
+fn compressed_images(tick: u64, dt: f64, role: ArmRole, frame: &crate::sensing::camera::Frame) -> [(&'static str, Value); 2] {
     let frame_id = format!("{}/camera_optical", role.name());
-    let color: Vec<u8> = frame.color.iter().flatten().copied().collect();
-    let depth: Vec<u8> = frame.depth.iter().flat_map(|z| ((z * 1000.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes()).collect();
-    let image = |encoding: &str, step: u32, data: &[u8]| json!({"timestamp": stamp(tick, dt), "frame_id": frame_id, "width": w, "height": h, "encoding": encoding, "step": step, "data": base64(data)});
-    [("color", image("rgb8", 3 * w, &color)), ("depth", image("16UC1", 2 * w, &depth))]
+    let image = |png: Vec<u8>| json!({"timestamp": stamp(tick, dt), "frame_id": frame_id, "format": "png", "data": base64(&png)});
+    [("color", image(crate::sensing::output::color_png(frame))), ("depth", image(crate::sensing::output::depth_png(frame)))]
 }
 
 fn log_message(tick: u64, dt: f64, event: &Value) -> Value {
@@ -476,7 +477,7 @@ fn graph_update(graph: &GraphView, tick: u64, dt: f64) -> Value {
     json!({"deletions": [], "entities": [entity(tick, dt, "graph".into(), "world".into(), false, prims), entity(tick, dt, "search_trees".into(), "world".into(), false, trees)]})
 }
 
-/// Standard base64 (RFC 4648, with padding): how JSON carries a RawImage's bytes.
+/// Standard base64 (RFC 4648, with padding): how JSON carries a CompressedImage's bytes.
 fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
@@ -494,7 +495,7 @@ fn base64(bytes: &[u8]) -> String {
 enum Schema {
     FrameTransforms,
     SceneUpdate,
-    RawImage,
+    CompressedImage,
     Log,
 }
 
@@ -503,7 +504,7 @@ impl Schema {
         match self {
             Schema::FrameTransforms => "foxglove.FrameTransforms",
             Schema::SceneUpdate => "foxglove.SceneUpdate",
-            Schema::RawImage => "foxglove.RawImage",
+            Schema::CompressedImage => "foxglove.CompressedImage",
             Schema::Log => "foxglove.Log",
         }
     }
@@ -550,15 +551,7 @@ impl Schema {
                 ]);
                 object(&[("deletions", array(json!({"type": "object"}))), ("entities", array(entity))])
             }
-            Schema::RawImage => object(&[
-                ("timestamp", time.clone()),
-                ("frame_id", string()),
-                ("width", int()),
-                ("height", int()),
-                ("encoding", string()),
-                ("step", int()),
-                ("data", json!({"type": "string", "contentEncoding": "base64"})),
-            ]),
+            Schema::CompressedImage => object(&[("timestamp", time.clone()), ("frame_id", string()), ("format", string()), ("data", json!({"type": "string", "contentEncoding": "base64"}))]),
             Schema::Log => object(&[("timestamp", time.clone()), ("level", int()), ("message", string()), ("name", string()), ("file", string()), ("line", int())]),
         };
         schema["title"] = json!(self.name());

@@ -157,11 +157,14 @@ pub fn load_scene_str(text: &str, file: &str, assets_dir: &Path) -> Result<Loade
 }
 
 /// The `assets/` folder: `$POMONA_ASSETS` if set, else `./assets` when the working directory has
-/// one (a checkout, wherever the binary was built), else the one next to the crate's manifest.
+/// one (a checkout, wherever the binary was built), else `assets/` beside the binary's `bin/`
+/// (an installed tree, as `deploy/build-image.sh` lays it out), else the one next to the crate's
+/// manifest.
 pub fn default_assets_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("POMONA_ASSETS") {
         return PathBuf::from(dir);
     }
     let here = PathBuf::from("assets");
-    if here.join("urdf").is_dir() { here } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets") }
+    let installed = std::env::current_exe().ok().and_then(|exe| Some(exe.parent()?.parent()?.join("assets")));
+    [Some(here), installed].into_iter().flatten().find(|dir| dir.join("urdf").is_dir()).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets"))
 }

@@ -314,6 +314,31 @@ pub fn coverage(scene: &RayScene, world_from_camera: &Affine3A, intrinsics: &Int
     covered
 }
 
+/// Which pixels show `body` (say, a robot's own links where they stood): those whose reading
+/// (`readings`, z; 0 where a pixel shows nothing) puts what they see within `padding` of it.
+/// Depth pipelines filter their robot's own body out this way (MoveIt's self filter, with its
+/// padding); something more than `padding` in front of the body still shows as itself.
+pub fn showing(body: &RayScene, world_from_camera: &Affine3A, intrinsics: &Intrinsics, readings: &[f32], padding: f32) -> Vec<bool> {
+    let (w, h) = (intrinsics.width as usize, intrinsics.height as usize);
+    let mut shown = vec![false; w * h];
+    let Some((u0, v0, u1, v1)) = projected_window(body, world_from_camera, intrinsics) else {
+        return shown;
+    };
+    // Only the pixels whose rays may meet the body (its window, grown by two pixels) are
+    // tried: a reading further out in the image, in the padding round the body, still shows as
+    // itself, which errs on the side of something being there.
+    for v in v0..v1 {
+        for u in u0..u1 {
+            let i = v * w + u;
+            if readings[i] > 0.0 {
+                let at = world_from_camera.transform_point3(intrinsics.ray(u as f64, v as f64) * readings[i]);
+                shown[i] = body.overlapping_ball(at, padding, |_| false).is_some();
+            }
+        }
+    }
+    shown
+}
+
 /// Where rays start, metres from the camera: nearer surfaces are not seen.
 const RAY_START_M: f32 = 1e-4;
 
@@ -588,6 +613,36 @@ mod tests {
     /// The windowed mask equals the full render's on small groups of primitives placed all around
     /// the camera: in front, off to the side, straddling the camera's plane, behind it, and
     /// around the camera itself.
+    #[test]
+    fn a_body_shows_where_its_padding_holds_the_reading() {
+        // A link 1 m ahead, a twig in front of its left part, and depth noise of 1 cm.
+        let k = Intrinsics::from_fov(96, 72, 87.0, 70.9);
+        let range = DepthRange { min: 0.1, max: 10.0 };
+        let pose = Affine3A::IDENTITY;
+        let link = Shape::Capsule { a: Vec3::new(-0.3, 0.0, 1.0), b: Vec3::new(0.3, 0.0, 1.0), radius: 0.05 };
+        let twig = Shape::Capsule { a: Vec3::new(-0.2, -0.3, 0.6), b: Vec3::new(-0.2, 0.3, 0.6), radius: 0.02 };
+        let (body, world) = (RayScene::new(&[link]), RayScene::new(&[link, twig]));
+        let colors = vec![[0.0; 3]; 2];
+        let frame = render(&[Layer { scene: &world, colors: &colors }], &pose, &k, range);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let readings: Vec<f32> = frame.depth.iter().map(|&d| if d > 0.0 { d + rng.random_range(-0.01..0.01) } else { 0.0 }).collect();
+        let shown = showing(&body, &pose, &k, &readings, 0.03);
+        for i in 0..readings.len() {
+            assert_eq!(shown[i], frame.hit[i] == 0, "pixel {i}: hit {}, reading {}", frame.hit[i], readings[i]);
+        }
+        assert!(frame.hit.iter().filter(|&&h| h == 0).count() > 50 && frame.hit.iter().filter(|&&h| h == 1).count() > 20, "the view shows both the link and the twig");
+        // A reading 5 cm nearer than the link, where something would stand before it, is not
+        // the link's; one 2 cm nearer is, within the padding.
+        // (the link's nearest pixel, which faces the camera: at a grazing edge a reading 5 cm
+        // nearer may still lie within 3 cm of the link)
+        let on_link = (0..readings.len()).filter(|&i| frame.hit[i] == 0).min_by(|&a, &b| frame.depth[a].total_cmp(&frame.depth[b])).expect("the link is in view");
+        for (nearer, expected) in [(0.05, false), (0.02, true)] {
+            let mut moved = readings.clone();
+            moved[on_link] -= nearer;
+            assert_eq!(showing(&body, &pose, &k, &moved, 0.03)[on_link], expected, "{nearer} m nearer");
+        }
+    }
+
     #[test]
     fn coverage_is_the_full_renders_hit_mask() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);

@@ -1,8 +1,7 @@
 //! Writing frames to disk: 16-bit depth PNG (millimetres), colour PNG, and the camera's JSON.
 //! Pure: no Bevy.
 
-use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::Path;
 
 use glam::DAffine3;
@@ -10,25 +9,44 @@ use serde_json::json;
 
 use super::camera::Frame;
 
-fn write_png(path: &Path, width: u32, height: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> std::io::Result<()> {
-    let file = BufWriter::new(File::create(path)?);
-    let mut encoder = png::Encoder::new(file, width, height);
+/// A PNG of `data` (rows top first, 16-bit samples big-endian) into `out`.
+pub fn encode_png(out: impl Write, width: u32, height: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> std::io::Result<()> {
+    let mut encoder = png::Encoder::new(out, width, height);
     encoder.set_color(color);
     encoder.set_depth(depth);
     let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-    writer.write_image_data(data).map_err(std::io::Error::other)
+    writer.write_image_data(data).map_err(std::io::Error::other)?;
+    writer.finish().map_err(std::io::Error::other)
 }
 
-/// `depth.png`: 16-bit grey, millimetres of optical-axis depth, 0 = no return.
-pub fn write_depth_png(path: &Path, frame: &Frame) -> std::io::Result<()> {
+fn write_png(path: &Path, width: u32, height: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> std::io::Result<()> {
+    encode_png(std::io::BufWriter::new(std::fs::File::create(path)?), width, height, color, depth, data)
+}
+
+/// A frame's depth as a PNG: 16-bit grey, millimetres of optical-axis depth, 0 = no return.
+pub fn depth_png(frame: &Frame) -> Vec<u8> {
     let data: Vec<u8> = frame.depth.iter().flat_map(|z| ((z * 1000.0).round().clamp(0.0, 65535.0) as u16).to_be_bytes()).collect();
-    write_png(path, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Grayscale, png::BitDepth::Sixteen, &data)
+    let mut png = Vec::new();
+    encode_png(&mut png, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Grayscale, png::BitDepth::Sixteen, &data).expect("a frame's depth fits its size");
+    png
 }
 
-/// `color.png`: 8-bit sRGB.
-pub fn write_color_png(path: &Path, frame: &Frame) -> std::io::Result<()> {
+/// A frame's colour as a PNG: 8-bit sRGB.
+pub fn color_png(frame: &Frame) -> Vec<u8> {
     let data: Vec<u8> = frame.color.iter().flatten().copied().collect();
-    write_png(path, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+    let mut png = Vec::new();
+    encode_png(&mut png, frame.intrinsics.width, frame.intrinsics.height, png::ColorType::Rgb, png::BitDepth::Eight, &data).expect("a frame's colour fits its size");
+    png
+}
+
+/// `depth.png` ([`depth_png`]).
+pub fn write_depth_png(path: &Path, frame: &Frame) -> std::io::Result<()> {
+    std::fs::write(path, depth_png(frame))
+}
+
+/// `color.png` ([`color_png`]).
+pub fn write_color_png(path: &Path, frame: &Frame) -> std::io::Result<()> {
+    std::fs::write(path, color_png(frame))
 }
 
 /// `classes.png`: each pixel's class ([`PixelClass`](super::classify::PixelClass)) as 8-bit

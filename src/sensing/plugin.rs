@@ -11,7 +11,7 @@ use super::camera::{DepthRange, Frame};
 use super::classify::{PixelClass, classify, readings};
 use super::detect::{Detection, detect};
 use super::nearest::NearestDepth;
-use super::surfaces::{ApplePose, LinkPose, Surface, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, render_camera, static_layer};
+use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, with_leaves_at, render_camera, static_layer};
 use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
 use crate::scene::layout::{PartKind, Pose};
@@ -75,20 +75,16 @@ fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
     {
         return layer.clone();
     }
+    let started = std::time::Instant::now();
     let tree = world.resource::<crate::world::hand::TreeBends>();
     let scene = world.resource::<CurrentScene>().0.clone();
     let parts = crate::scene::layout::world_parts(&scene.spec, &scene.geometry);
-    let moved: Vec<(Surface, crate::sensing::raycast::Shape)> = swings
-        .foliage
-        .swung()
-        .filter_map(|i| {
-            let part = parts.iter().find(|p| p.kind == PartKind::Leaf(i))?;
-            Some((Surface::Part(part.kind), crate::sensing::primitive_shape(part.primitive, &swings.pose(tree, i)?)))
-        })
-        .collect();
     let version = swings.version;
-    let layer = if moved.is_empty() { world.resource::<StaticSurfaces>().layer.clone() } else { Arc::new(world.resource::<StaticSurfaces>().layer.with_moved(&moved)) };
+    let layer = with_leaves_at(&world.resource::<StaticSurfaces>().layer, &parts, swings.foliage.swung().filter_map(|i| Some((i, swings.pose(tree, i)?))));
     world.resource_mut::<StaticSurfaces>().swung = Some((version, layer.clone()));
+    if let Some(mut split) = world.get_resource_mut::<crate::sim::TimeSplit>() {
+        split.leaves_s += started.elapsed().as_secs_f64();
+    }
     layer
 }
 
@@ -109,6 +105,13 @@ pub struct Capture {
     pub readings: Vec<f32>,
     /// `readings`, block by block, for quick free-space checks.
     pub nearest: Arc<NearestDepth>,
+    /// The pixels that show the arms where they stood, from their own joints
+    /// ([`showing`](super::camera::showing)): a self filter, so that S's links do not take the
+    /// arms, seen in the frames, for something in their way (the arms keep off each other by
+    /// their kinematics). The camera's own hand is left out (links within
+    /// [`OWN_HAND_REACH_M`]): it fills the near field, where the filter would cost more than the
+    /// rest of the frame.
+    pub robot: Arc<Vec<bool>>,
 }
 
 /// Seconds spent on one capture: gathering surfaces and rendering, then detecting and classifying.
@@ -153,22 +156,43 @@ pub fn preview(world: &mut World, role: ArmRole) -> Capture {
     take(world, role, None).0
 }
 
+/// How near the arms' links what a pixel reads must lie to show them, metres: depth noise and
+/// the flying pixels round their edges (MoveIt pads its self filter by a few centimetres).
+const ROBOT_PADDING_M: f32 = 0.03;
+
+/// The links of the camera's own arm whose origins lie this near the camera, metres, are its
+/// hand (wrist and gripper), which the self filter leaves out.
+pub const OWN_HAND_REACH_M: f64 = 0.3;
+
 fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, CaptureTiming) {
     let started = std::time::Instant::now();
     let scene = world.resource::<CurrentScene>().0.clone();
     let arm_spec = scene.spec.arms.iter().find(|a| a.role == role).expect("a scene has both arms");
-    let world_from_camera = {
+    let (world_from_camera, robot) = {
         let mut arms = world.query::<&Arm>();
-        arms.iter(world).find(|a| a.role == role).expect("both arms are spawned").world_from_camera
+        let camera = arms.iter(world).find(|a| a.role == role).expect("both arms are spawned").world_from_camera;
+        let links: Vec<super::raycast::Shape> = arms.iter(world).flat_map(|a| {
+            let poses = crate::robot::kinematics::link_poses(&a.model, &a.q);
+            let own = a.role == role;
+            a.model.links.iter().zip(poses).filter(move |(_, pose)| !own || (a.world_from_base * *pose).translation.distance(camera.translation) > OWN_HAND_REACH_M).flat_map(|(link, pose)| link.collisions.iter().filter_map(move |c| super::link_shape(c, &(a.world_from_base * pose)))).collect::<Vec<_>>()
+        }).collect();
+        (camera, super::raycast::RayScene::new(&links))
     };
     let range = DepthRange { min: arm_spec.camera.min_range_m as f32, max: arm_spec.camera.max_range_m as f32 };
-    let frame = render_camera(&surfaces(world), &world_from_camera, &arm_spec.camera, noise_seed);
+    // The leaves' refit, if any, is counted as the leaves' time, not the rendering's.
+    let leaves_s = |world: &World| world.get_resource::<crate::sim::TimeSplit>().map_or(0.0, |s| s.leaves_s);
+    let before = leaves_s(world);
+    let surfaces = surfaces(world);
+    let refit_s = leaves_s(world) - before;
+    let frame = render_camera(&surfaces, &world_from_camera, &arm_spec.camera, noise_seed);
     let rendered = std::time::Instant::now();
     let detections = detect(&frame, &world_from_camera, &scene.spec.detection);
     let classes = classify(&frame, &scene.spec.detection);
-    let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64(), detect_s: rendered.elapsed().as_secs_f64() };
+    let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64() - refit_s, detect_s: rendered.elapsed().as_secs_f64() };
     let k = frame.intrinsics;
     let readings = readings(&frame.depth, &classes, k.width as usize, range.max);
     let nearest = Arc::new(NearestDepth::new(&readings, k.width as usize, k.height as usize));
-    (Capture { role, index: 0, world_from_camera, range, frame, detections, classes, readings, nearest }, timing)
+    let pose = glam::Affine3A::from_mat3_translation(world_from_camera.matrix3.as_mat3(), world_from_camera.translation.as_vec3());
+    let robot = Arc::new(super::camera::showing(&robot, &pose, &k, &readings, ROBOT_PADDING_M));
+    (Capture { role, index: 0, world_from_camera, range, frame, detections, classes, readings, nearest, robot }, timing)
 }

@@ -122,6 +122,19 @@ pub fn static_layer(spec: &SceneSpec, geometry: &SceneGeometry) -> Arc<SurfaceLa
     static_layer_of(world_parts(spec, geometry))
 }
 
+/// `layer` with the swung leaves where they are now: each leaf `moved` names, of `parts`, at
+/// its pose; refitted, not rebuilt (the simulation's cameras and the export's share this).
+pub fn with_leaves_at(layer: &Arc<SurfaceLayer>, parts: &[crate::scene::layout::Part], moved: impl IntoIterator<Item = (usize, Pose)>) -> Arc<SurfaceLayer> {
+    let moved: Vec<(Surface, Shape)> = moved
+        .into_iter()
+        .filter_map(|(leaf, pose)| {
+            let part = parts.iter().find(|p| p.kind == PartKind::Leaf(leaf))?;
+            Some((Surface::Part(part.kind), primitive_shape(part.primitive, &pose)))
+        })
+        .collect();
+    if moved.is_empty() { layer.clone() } else { Arc::new(layer.with_moved(&moved)) }
+}
+
 /// The static layer with the tree as hands have bent it.
 pub fn bent_static_layer(spec: &SceneSpec, geometry: &SceneGeometry, bends: &crate::scene::bend::Bends) -> Arc<SurfaceLayer> {
     static_layer_of(world_parts(spec, geometry).iter().map(|p| bends.bent(p)).collect())

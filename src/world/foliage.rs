@@ -1,8 +1,8 @@
 //! Leaves that yield, in the simulation: after the arms move in a tick, every leaf their links
 //! push swings out of the way about its petiole ([`scene::foliage`](crate::scene::foliage)), and
-//! swung leaves spring back. The leaves' colliders go where the leaves are, so that Rapier, the
-//! cameras and the viewer all see them there; a leaf held at its swing limit is one a link goes
-//! through, which Rapier reports as a leaf contact.
+//! swung leaves spring back. The leaves have no colliders (`world`'s spawning says why): the cameras see
+//! them where they are through a refitted layer, the viewer through their transforms; a leaf
+//! held at its swing limit is one a link goes through, counted as a push `at_limit`.
 
 use bevy::prelude::*;
 
@@ -50,18 +50,19 @@ impl LeafSwings {
 pub(crate) fn swing_leaves(world: &mut World) {
     let dt = world.resource::<SimSettings>().timestep_s;
     let tick = world.resource::<SimClock>().tick;
+    let started = std::time::Instant::now();
     // The links' balls, worked out again only for an arm that moved.
-    let mut arms: Vec<(crate::scene::ArmRole, Vec<f64>)> = world.query::<&Arm>().iter(world).map(|a| (a.role, a.q.clone())).collect();
-    arms.sort_by(|a, b| a.0.cmp(&b.0));
-    if world.resource::<LeafSwings>().arm_balls.iter().map(|(role, q, _)| (*role, q)).ne(arms.iter().map(|(role, q)| (*role, q))) {
-        let mut balls: Vec<(crate::scene::ArmRole, Vec<f64>, Vec<(glam::DVec3, f64)>)> = world
-            .query::<&Arm>()
-            .iter(world)
-            .map(|a| (a.role, a.q.clone(), link_balls(&a.model, &a.q, &[]).into_iter().map(|(c, r)| (a.world_from_base.transform_point3(c), r)).collect()))
-            .collect();
-        balls.sort_by(|a, b| a.0.cmp(&b.0));
-        world.resource_mut::<LeafSwings>().arm_balls = balls;
-    }
+    let known = std::mem::take(&mut world.resource_mut::<LeafSwings>().arm_balls);
+    let mut arm_balls: Vec<(crate::scene::ArmRole, Vec<f64>, Vec<(glam::DVec3, f64)>)> = world
+        .query::<&Arm>()
+        .iter(world)
+        .map(|a| match known.iter().find(|(role, q, _)| *role == a.role && *q == a.q) {
+            Some(same) => same.clone(),
+            None => (a.role, a.q.clone(), link_balls(&a.model, &a.q, &[]).into_iter().map(|(c, r)| (a.world_from_base.transform_point3(c), r)).collect()),
+        })
+        .collect();
+    arm_balls.sort_by(|a, b| a.0.cmp(&b.0));
+    world.resource_mut::<LeafSwings>().arm_balls = arm_balls;
     let balls: Vec<(glam::DVec3, f64)> = world.resource::<LeafSwings>().arm_balls.iter().flat_map(|(_, _, b)| b.iter().copied()).collect();
     if world.resource::<LeafSwings>().entities.is_empty() {
         let mut leaves: Vec<(usize, Entity)> = world.query::<(Entity, &WorldPart)>().iter(world).filter_map(|(e, p)| match p.kind {
@@ -93,5 +94,8 @@ pub(crate) fn swing_leaves(world: &mut World) {
                 *g = GlobalTransform::from(transform);
             }
         }
+    }
+    if let Some(mut split) = world.get_resource_mut::<crate::sim::TimeSplit>() {
+        split.leaves_s += started.elapsed().as_secs_f64();
     }
 }
