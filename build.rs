@@ -1,5 +1,6 @@
 //! Records the git revision the crate is built from (`POMONA_GIT_REV`), for bench manifests:
-//! shards of different builds are not merged. "unknown" outside a git checkout; the revision
+//! shards of different builds are not merged. `$POMONA_GIT_REV` when set (the Containerfile
+//! passes it in), else from git: "unknown" outside a git checkout; the revision
 //! with `-modified` when the sources differ from it, so that no number is credited to a commit
 //! that did not produce it.
 
@@ -7,6 +8,12 @@ use std::path::Path;
 use std::process::Command;
 
 fn main() {
+    // A build without the repository (the Containerfile's) is told its revision.
+    println!("cargo:rerun-if-env-changed=POMONA_GIT_REV");
+    if let Some(rev) = std::env::var("POMONA_GIT_REV").ok().filter(|r| !r.is_empty()) {
+        println!("cargo:rustc-env=POMONA_GIT_REV={rev}");
+        return;
+    }
     let git = Path::new(".git");
     // Rebuild when HEAD moves: a new commit changes the branch's ref file (or packed-refs).
     for file in ["HEAD", "packed-refs"] {

@@ -8,6 +8,8 @@
 # binary as target/release/pomona (`cargo build --release` brings the viewer's back).
 set -euo pipefail
 prefix=${1:-/pomona}
+mkdir -p "$prefix"
+prefix=$(cd "$prefix" && pwd)
 cd "$(dirname "$0")/.."
 cargo build --release --no-default-features --locked --bin pomona
 target=${CARGO_TARGET_DIR:-target}

@@ -121,7 +121,7 @@ enum Command {
         /// Write the episode's events to this file, one JSON object a line (with --headless).
         #[arg(long, value_name = "FILE")]
         events: Option<PathBuf>,
-        /// Print where the wall time went: ray casting, detection, planning, physics, the rest
+        /// Print where the wall time went: ray casting, detection, planning, physics, the leaves' swings, the rest
         /// (with --headless; the JSON report always has it as `time_split_s`).
         #[arg(long)]
         profile: bool,

@@ -492,9 +492,10 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
 ///   S's camera, where no frame, S's or G's, looks.)
 ///
 /// G's arm, in those frames, blocks S's hand like anything else. The arms, where the frames
-/// show them as they stood then, do not block S's links (a self filter, [`Capture::robot`];
-/// the arms keep off each other by their kinematics): unfiltered, the arms' links in G's
-/// frames refused most of S's moves on orchard trees.
+/// show them as they stood then, do not block S's links (a self filter, [`Capture::robot`]):
+/// unfiltered, the arms' links in G's frames refused most of S's moves on orchard trees.
+/// Instead S's links keep [`ARM_CLEARANCE_M`] from G's, from the arms' kinematics, at every
+/// sampled state.
 pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     let hand = arm_facts(world).search_hand;
     if world.resource::<SearchSwept>().0.is_empty() {
@@ -521,9 +522,11 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     // The arms, where the frames show them, are not in the links' way ([`Capture::robot`]).
     let self_filtered: Vec<DepthView> = views.iter().zip(&frames).map(|(&v, f)| DepthView { ignore: Some(&f.robot), ..v }).collect();
     let arm_ok = |c: DVec3, r: f64| !self_filtered.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
+    let g_links = arm_segments(world, ArmRole::Grasp, None);
     let free = joint_path(&q, goal).iter().all(|qi| {
+        let clear_of_grasp = arm_segments(world, ArmRole::Search, Some(qi)).iter().all(|a| g_links.iter().all(|b| segment_distance(a.0, a.1, b.0, b.1) >= ARM_CLEARANCE_M));
         let (link_balls, hand_balls) = search_balls(world, &hand, qi);
-        hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
+        clear_of_grasp && hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(self_filtered);
     drop(views);

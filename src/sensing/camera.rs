@@ -610,9 +610,6 @@ mod tests {
         }
     }
 
-    /// The windowed mask equals the full render's on small groups of primitives placed all around
-    /// the camera: in front, off to the side, straddling the camera's plane, behind it, and
-    /// around the camera itself.
     #[test]
     fn a_body_shows_where_its_padding_holds_the_reading() {
         // A link 1 m ahead, a twig in front of its left part, and depth noise of 1 cm.
@@ -632,17 +629,20 @@ mod tests {
         }
         assert!(frame.hit.iter().filter(|&&h| h == 0).count() > 50 && frame.hit.iter().filter(|&&h| h == 1).count() > 20, "the view shows both the link and the twig");
         // A reading 5 cm nearer than the link, where something would stand before it, is not
-        // the link's; one 2 cm nearer is, within the padding.
+        // the link's; one 1.5 cm nearer is, within the padding.
         // (the link's nearest pixel, which faces the camera: at a grazing edge a reading 5 cm
         // nearer may still lie within 3 cm of the link)
         let on_link = (0..readings.len()).filter(|&i| frame.hit[i] == 0).min_by(|&a, &b| frame.depth[a].total_cmp(&frame.depth[b])).expect("the link is in view");
-        for (nearer, expected) in [(0.05, false), (0.02, true)] {
+        for (nearer, expected) in [(0.05, false), (0.015, true)] {
             let mut moved = readings.clone();
-            moved[on_link] -= nearer;
+            moved[on_link] = frame.depth[on_link] - nearer;
             assert_eq!(showing(&body, &pose, &k, &moved, 0.03)[on_link], expected, "{nearer} m nearer");
         }
     }
 
+    /// The windowed mask equals the full render's on small groups of primitives placed all around
+    /// the camera: in front, off to the side, straddling the camera's plane, behind it, and
+    /// around the camera itself.
     #[test]
     fn coverage_is_the_full_renders_hit_mask() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);

@@ -105,7 +105,7 @@ pub struct Capture {
     pub readings: Vec<f32>,
     /// `readings`, block by block, for quick free-space checks.
     pub nearest: Arc<NearestDepth>,
-    /// The pixels that show the arms where they stood, from their own joints
+    /// The pixels of class other that show the arms where they stood, from their own joints
     /// ([`showing`](super::camera::showing)): a self filter, so that S's links do not take the
     /// arms, seen in the frames, for something in their way (the arms keep off each other by
     /// their kinematics). The camera's own hand is left out (links within
@@ -114,7 +114,8 @@ pub struct Capture {
     pub robot: Arc<Vec<bool>>,
 }
 
-/// Seconds spent on one capture: gathering surfaces and rendering, then detecting and classifying.
+/// Seconds spent on one capture: gathering surfaces and rendering, then detecting, classifying
+/// and the self filter.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CaptureTiming {
     pub render_s: f64,
@@ -188,11 +189,17 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     let rendered = std::time::Instant::now();
     let detections = detect(&frame, &world_from_camera, &scene.spec.detection);
     let classes = classify(&frame, &scene.spec.detection);
-    let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64() - refit_s, detect_s: rendered.elapsed().as_secs_f64() };
     let k = frame.intrinsics;
     let readings = readings(&frame.depth, &classes, k.width as usize, range.max);
     let nearest = Arc::new(NearestDepth::new(&readings, k.width as usize, k.height as usize));
+    // The arms are neither leaf nor wood in colour: a pixel of those classes keeps showing
+    // itself, however near an arm it lies.
     let pose = glam::Affine3A::from_mat3_translation(world_from_camera.matrix3.as_mat3(), world_from_camera.translation.as_vec3());
-    let robot = Arc::new(super::camera::showing(&robot, &pose, &k, &readings, ROBOT_PADDING_M));
+    let mut robot = super::camera::showing(&robot, &pose, &k, &readings, ROBOT_PADDING_M);
+    for (shown, class) in robot.iter_mut().zip(&classes) {
+        *shown &= *class == PixelClass::Other;
+    }
+    let robot = Arc::new(robot);
+    let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64() - refit_s, detect_s: rendered.elapsed().as_secs_f64() };
     (Capture { role, index: 0, world_from_camera, range, frame, detections, classes, readings, nearest, robot }, timing)
 }

@@ -45,8 +45,8 @@ impl LeafSwings {
 }
 
 /// Swings the leaves the arms' links push this tick and springs the others back, then moves
-/// the colliders of those that changed (transform and global transform, so that Rapier takes
-/// them in this very tick).
+/// those that changed (transform and global transform, which the viewer draws; the cameras
+/// refit their layer from [`LeafSwings`]).
 pub(crate) fn swing_leaves(world: &mut World) {
     let dt = world.resource::<SimSettings>().timestep_s;
     let tick = world.resource::<SimClock>().tick;
