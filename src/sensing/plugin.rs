@@ -105,7 +105,8 @@ pub struct Capture {
     pub readings: Vec<f32>,
     /// `readings`, block by block, for quick free-space checks.
     pub nearest: Arc<NearestDepth>,
-    /// The pixels of class other that show the arms where they stood, from their own joints
+    /// The pixels (returns of class other, or without return) that show the arms where they
+    /// stood, from their own joints
     /// ([`showing`](super::camera::showing)): a self filter, so that S's links do not take the
     /// arms, seen in the frames, for something in their way (the arms keep off each other by
     /// their kinematics). The camera's own hand is left out (links within
@@ -192,12 +193,14 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     let k = frame.intrinsics;
     let readings = readings(&frame.depth, &classes, k.width as usize, range.max);
     let nearest = Arc::new(NearestDepth::new(&readings, k.width as usize, k.height as usize));
-    // The arms are neither leaf nor wood in colour: a pixel of those classes keeps showing
-    // itself, however near an arm it lies.
+    // The arms are neither leaf nor wood in colour: a return of those classes keeps showing
+    // itself, however near an arm it lies. A pixel without return reads what its neighbours
+    // show (its colour may be the background's round an arm's edge): each of those is judged
+    // on its own.
     let pose = glam::Affine3A::from_mat3_translation(world_from_camera.matrix3.as_mat3(), world_from_camera.translation.as_vec3());
     let mut robot = super::camera::showing(&robot, &pose, &k, &readings, ROBOT_PADDING_M);
-    for (shown, class) in robot.iter_mut().zip(&classes) {
-        *shown &= *class == PixelClass::Other;
+    for ((shown, class), &depth) in robot.iter_mut().zip(&classes).zip(&frame.depth) {
+        *shown &= *class == PixelClass::Other || depth <= 0.0;
     }
     let robot = Arc::new(robot);
     let timing = CaptureTiming { render_s: (rendered - started).as_secs_f64() - refit_s, detect_s: rendered.elapsed().as_secs_f64() };
