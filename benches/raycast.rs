@@ -39,10 +39,7 @@ fn scene() -> Vec<Shape> {
 /// The two views timed: the whole tree from the alley, and a close look into the crown (most rays
 /// hit leaves there).
 fn views() -> [(&'static str, Affine3A); 2] {
-    let pose = |at: DVec3, forward: DVec3| {
-        let p = look_pose(at, forward);
-        Affine3A::from_mat3_translation(p.matrix3.as_mat3(), p.translation.as_vec3())
-    };
+    let pose = |at: DVec3, forward: DVec3| look_pose(at, forward).as_affine3a();
     [("whole tree", pose(DVec3::new(0.6, 0.1, 1.0), DVec3::new(0.0, 1.0, 0.6))), ("into the crown", pose(DVec3::new(0.1, 0.45, 1.6), DVec3::new(0.0, 1.0, 0.0)))]
 }
 

@@ -146,9 +146,13 @@ fn the_mcap_export_reads_back_in_time_order_with_the_frames_the_arms_sensed() {
     // to the last bit: the same image, noise and all.
     let mut playback = Playback::new(&recording, &scene).unwrap();
     let mut checked = 0;
+    let mut first_grasp_frame = None;
     for tick in &recording.ticks {
         for (_, role, n, recorded) in frames.iter().filter(|f| f.0 == tick.tick) {
             let (pose, image) = playback.sensed(*role, *n);
+            if *role == pomona::scene::ArmRole::Grasp && first_grasp_frame.is_none() {
+                first_grasp_frame = Some(image.clone());
+            }
             let found: Vec<([f64; 3], f64)> = pomona::sensing::detect::detect(&image, &pose, &scene.spec.detection).iter().map(|d| (d.center.to_array(), d.radius)).collect();
             for d in recorded {
                 assert!(found.contains(d), "tick {}, {role:?} frame {n}: {d:?} not in {found:?}", tick.tick);
@@ -164,15 +168,39 @@ fn the_mcap_export_reads_back_in_time_order_with_the_frames_the_arms_sensed() {
     let bytes = bytes.into_inner();
     let mut read: BTreeMap<String, u64> = BTreeMap::new();
     let mut last_time = 0;
+    // The first frame's images, to compare with the frame rendered again.
+    let mut first_images: BTreeMap<String, serde_json::Value> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
         assert!(message.log_time >= last_time, "{} at {} after {last_time}", message.channel.topic, message.log_time);
         last_time = message.log_time;
         let schema = message.channel.schema.as_ref().unwrap();
         assert!(schema.name.starts_with("foxglove.") && schema.encoding == "jsonschema");
-        serde_json::from_slice::<serde_json::Value>(&message.data).unwrap();
+        let value = serde_json::from_slice::<serde_json::Value>(&message.data).unwrap();
+        if message.channel.topic.starts_with("/grasp/") {
+            first_images.entry(message.channel.topic.clone()).or_insert(value);
+        }
         *read.entry(message.channel.topic.clone()).or_default() += 1;
     }
+    // Depth goes out lossless (16-bit PNG, millimetres), colour as a JPEG within a few levels.
+    let frame = first_grasp_frame.expect("G took a frame");
+    let data = |topic: &str, format: &str| {
+        let image = &first_images[topic];
+        assert_eq!(image["format"], format, "{topic}");
+        base64_decode(image["data"].as_str().unwrap())
+    };
+    let depth = png::Decoder::new(std::io::Cursor::new(data("/grasp/depth", "png"))).read_info().unwrap();
+    let mut reader = depth;
+    let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+    reader.next_frame(&mut pixels).unwrap();
+    let millimetres: Vec<u16> = pixels.chunks(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect();
+    let expected: Vec<u16> = frame.depth.iter().map(|z| (z * 1000.0).round().clamp(0.0, 65535.0) as u16).collect();
+    assert_eq!(millimetres, expected, "the depth image is the frame's depth to the millimetre");
+    let colour = jpeg_decoder::Decoder::new(std::io::Cursor::new(data("/grasp/color", "jpeg"))).decode().unwrap();
+    let truth: Vec<u8> = frame.color.iter().flatten().copied().collect();
+    assert_eq!(colour.len(), truth.len());
+    let mean_error = colour.iter().zip(&truth).map(|(a, b)| a.abs_diff(*b) as f64).sum::<f64>() / truth.len() as f64;
+    assert!(mean_error < 4.0, "the JPEG is {mean_error:.2} levels a channel from the frame's colour on average");
     assert_eq!(read, written);
     let events: usize = recording.ticks.iter().map(|t| t.events.len()).sum();
     let per = |role| frames.iter().filter(|f| f.1 == role).count() as u64;
@@ -183,6 +211,40 @@ fn the_mcap_export_reads_back_in_time_order_with_the_frames_the_arms_sensed() {
     // 10 Hz of simulated time: 8 s, and the first and last ticks.
     assert!((80..=82).contains(&read["/tf"]), "{read:?}");
     assert!(read["/graph"] >= 1);
+}
+
+/// Standard base64 (RFC 4648, with padding), as the export writes image data.
+fn base64_decode(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("{c} is not base64"),
+    };
+    let bytes: Vec<u8> = text.bytes().filter(|&c| c != b'=').map(value).collect();
+    bytes.chunks(4).flat_map(|q| {
+        let n = q.iter().enumerate().fold(0u32, |n, (i, &v)| n | (v as u32) << (18 - 6 * i));
+        n.to_be_bytes()[1..q.len()].to_vec()
+    }).collect()
+}
+
+#[test]
+fn the_paper_sim_demo_exports_in_a_tenth_of_its_first_size() {
+    // Issue 30: 84.5 MB as JSON RawImages, uncompressed. Now JPEG colour, PNG depth, zstd chunks.
+    let file = common::repo_path("assets/replays/paper_sim.replay");
+    let recording = pomona::replay::Recording::decode(&std::fs::read(&file).unwrap(), "paper_sim.replay").unwrap();
+    let scene = pomona::app::recorded_scene(&recording, "paper_sim.replay", &pomona::scene::default_assets_dir()).unwrap();
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    let written = pomona::replay::mcap::export(&recording, &scene, &mut bytes, "paper_sim.mcap").unwrap();
+    let size = bytes.get_ref().len();
+    assert!(size <= 8_450_000, "{size} bytes");
+    let mut read: std::collections::BTreeMap<String, u64> = Default::default();
+    for message in mcap::MessageStream::new(bytes.get_ref()).unwrap() {
+        *read.entry(message.unwrap().channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(read, written);
 }
 
 #[test]

@@ -234,7 +234,7 @@ fn hand_coverage(hand: &Hand, q: &[f64], frame_from_base: &DAffine3, frame_from_
         })
         .collect();
     let scene = crate::sensing::raycast::RayScene::new(&shapes);
-    let pose = glam::Affine3A::from_mat3_translation(frame_from_camera.matrix3.as_mat3(), frame_from_camera.translation.as_vec3());
+    let pose = frame_from_camera.as_affine3a();
     coverage(&scene, &pose, intrinsics)
 }
 

@@ -414,15 +414,15 @@ fn search_pose_allowed(world: &mut World, pose: &DAffine3) -> Result<Vec<f64>, P
         graph.nodes().filter(|(n, node)| matches!(node.kind, NodeKind::Position { .. }) || red.contains(n)).map(|(_, node)| node.position).collect()
     };
     for qi in joint_path(&q, &goal) {
-        let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
-        if s_links.iter().any(|a| g_links.iter().any(|b| segment_distance(a.0, a.1, b.0, b.1) < ARM_CLEARANCE_M)) {
+        if !clear_of_grasp(world, &qi, &g_links) {
             return Err(PoseRefused::NearGrasp);
         }
+        let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
         if s_links.iter().any(|a| places.iter().any(|&p| segment_distance(a.0, a.1, p, p) < GRAPH_CLEARANCE_M)) {
             return Err(PoseRefused::NearGraspPlaces);
         }
     }
-    if !search_move_seen_free(world, &goal) {
+    if !move_seen_free(world, &goal) {
         return Err(PoseRefused::NotSeenFree);
     }
     Ok(goal)
@@ -480,7 +480,20 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
     (segment_balls(&links, LINK_BALL_RADIUS_M, LINK_BALL_SPACING_M), hand.iter().map(|&(c, r)| (tcp.transform_point3(c), r)).collect())
 }
 
-/// Whether S's joint move from where it stands to `goal` may be made, from S's own frames
+/// Whether S's links at joints `q` keep [`ARM_CLEARANCE_M`] from G's (`g_links`), by kinematics.
+fn clear_of_grasp(world: &mut World, q: &[f64], g_links: &[(DVec3, DVec3)]) -> bool {
+    arm_segments(world, ArmRole::Search, Some(q)).iter().all(|a| g_links.iter().all(|b| segment_distance(a.0, a.1, b.0, b.1) >= ARM_CLEARANCE_M))
+}
+
+/// Whether S's joint move from where it stands to `goal` may be made: clear of G's links at
+/// every sampled joint state ([`clear_of_grasp`]) and seen free ([`move_seen_free`]).
+pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
+    let g_links = arm_segments(world, ArmRole::Grasp, None);
+    let q = arm(world, ArmRole::Search).q.clone();
+    joint_path(&q, goal).iter().all(|qi| clear_of_grasp(world, qi, &g_links)) && move_seen_free(world, goal)
+}
+
+/// Whether S's joint move from where it stands to `goal` is seen free, from S's own frames
 /// and G's ([`KeptFrames`]) and where its hand has been ([`SearchSwept`]), at each sampled
 /// joint state:
 /// - every ball of its hand (camera and wrist, from its URDF) lies where the hand has been,
@@ -494,9 +507,9 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
 /// G's arm, in those frames, blocks S's hand like anything else. The arms, where the frames
 /// show them as they stood then, do not block S's links (a self filter, [`Capture::robot`]):
 /// unfiltered, the arms' links in G's frames refused most of S's moves on orchard trees.
-/// Instead S's links keep [`ARM_CLEARANCE_M`] from G's, from the arms' kinematics, at every
-/// sampled state.
-pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
+/// Instead S's links keep [`ARM_CLEARANCE_M`] from G's, from the arms' kinematics
+/// ([`clear_of_grasp`], checked by the callers).
+fn move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     let hand = arm_facts(world).search_hand;
     if world.resource::<SearchSwept>().0.is_empty() {
         let q = arm(world, ArmRole::Search).q.clone();
@@ -522,11 +535,9 @@ pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     // The arms, where the frames show them, are not in the links' way ([`Capture::robot`]).
     let self_filtered: Vec<DepthView> = views.iter().zip(&frames).map(|(&v, f)| DepthView { ignore: Some(&f.robot), ..v }).collect();
     let arm_ok = |c: DVec3, r: f64| !self_filtered.iter().any(|v| matches!(crate::planning::free_space::check_visible(c, v, r), Err(crate::planning::free_space::Blocked::Occupied { .. })));
-    let g_links = arm_segments(world, ArmRole::Grasp, None);
     let free = joint_path(&q, goal).iter().all(|qi| {
-        let clear_of_grasp = arm_segments(world, ArmRole::Search, Some(qi)).iter().all(|a| g_links.iter().all(|b| segment_distance(a.0, a.1, b.0, b.1) >= ARM_CLEARANCE_M));
         let (link_balls, hand_balls) = search_balls(world, &hand, qi);
-        clear_of_grasp && hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
+        hand_balls.iter().all(|&(c, r)| hand_ok(c, r)) && link_balls.iter().all(|&(c, r)| arm_ok(c, r))
     });
     drop(self_filtered);
     drop(views);

@@ -10,13 +10,13 @@
 //! - `/graph` (`foxglove.SceneUpdate`): the harvest graph and S's trees whenever they changed:
 //!   red, blue and green nodes, connectivity and visibility edges; τa, τb and the path found;
 //! - `/grasp/color`, `/grasp/depth`, `/search/color`, `/search/depth`
-//!   (`foxglove.CompressedImage`, PNG): every frame an arm took, rendered again from the
-//!   recorded poses with the frame's own noise: the images the arms sensed (8-bit sRGB, and
-//!   16-bit millimetres, 0 = no return, as in `depth.png`);
+//!   (`foxglove.CompressedImage`): every frame an arm took, rendered again from the recorded
+//!   poses with the frame's own noise: the images the arms sensed (colour as JPEG, 8-bit sRGB;
+//!   depth as PNG, 16-bit millimetres, 0 = no return, as in `depth.png`);
 //! - `/log` (`foxglove.Log`): every event of the run, one JSON object each; state changes of
 //!   either machine at level INFO, contacts at WARNING.
 //!
-//! Log time is simulated time from the start. Pure: no Bevy.
+//! Log time is simulated time from the start. Chunks are zstd-compressed. Pure: no Bevy.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{Seek, Write};
@@ -54,9 +54,9 @@ pub type Counts = BTreeMap<String, u64>;
 /// names the output in errors.
 pub fn export<W: Write + Seek>(recording: &Recording, scene: &LoadedScene, out: W, name: &str) -> Result<Counts, ExportError> {
     let fail = |e: ::mcap::McapError| ExportError::Write(name.to_owned(), e.to_string());
-    // Chunks go uncompressed: the mcap crate's codecs (zstd, lz4) are C libraries, and the
-    // bulk, the images, is PNG already.
-    let mut writer = ::mcap::WriteOptions::new().compression(None).profile("").create(out).map_err(fail)?;
+    // zstd chunks: the JSON (most of all `/tf`) shrinks tenfold, and the images' base64 back to
+    // their own size.
+    let mut writer = ::mcap::WriteOptions::new().compression(Some(::mcap::Compression::Zstd)).profile("").create(out).map_err(fail)?;
     let mut topics = Topics::default();
     let mut counts = Counts::new();
     let mut send = |writer: &mut ::mcap::Writer<W>, topics: &mut Topics, topic: &str, schema: Schema, tick: u64, message: &Value| -> Result<(), ExportError> {
@@ -312,15 +312,17 @@ pub fn frame_event(event: &Value) -> Option<(ArmRole, u64)> {
     Some((role, event.get("frame")?.as_u64()?))
 }
 
-/// A frame's colour and depth as `foxglove.CompressedImage` PNGs ([`color_png`] and
-/// [`depth_png`]: 16-bit millimetres, 0 = no return, as `sense` writes `depth.png`).
+/// A frame's colour and depth as `foxglove.CompressedImage`s: colour as JPEG ([`color_jpeg`],
+/// lossy), depth as PNG ([`depth_png`]: 16-bit millimetres, 0 = no return, as `sense` writes
+/// `depth.png`, lossless).
 ///
-/// [`color_png`]: crate::sensing::output::color_png
+/// [`color_jpeg`]: crate::sensing::output::color_jpeg
 /// [`depth_png`]: crate::sensing::output::depth_png
 fn compressed_images(tick: u64, dt: f64, role: ArmRole, frame: &crate::sensing::camera::Frame) -> [(&'static str, Value); 2] {
+    use crate::sensing::output::{EXPORT_JPEG_QUALITY, color_jpeg, depth_png};
     let frame_id = format!("{}/camera_optical", role.name());
-    let image = |png: Vec<u8>| json!({"timestamp": stamp(tick, dt), "frame_id": frame_id, "format": "png", "data": base64(&png)});
-    [("color", image(crate::sensing::output::color_png(frame))), ("depth", image(crate::sensing::output::depth_png(frame)))]
+    let image = |format: &str, data: Vec<u8>| json!({"timestamp": stamp(tick, dt), "frame_id": frame_id, "format": format, "data": base64(&data)});
+    [("color", image("jpeg", color_jpeg(frame, EXPORT_JPEG_QUALITY))), ("depth", image("png", depth_png(frame)))]
 }
 
 fn log_message(tick: u64, dt: f64, event: &Value) -> Value {

@@ -109,8 +109,8 @@ pub struct Capture {
     /// stood, from their own joints
     /// ([`showing`](super::camera::showing)): a self filter, so that S's links do not take the
     /// arms, seen in the frames, for something in their way (the arms keep off each other by
-    /// their kinematics). The camera's own hand is left out (links within
-    /// [`OWN_HAND_REACH_M`]): it fills the near field, where the filter would cost more than the
+    /// their kinematics). The camera's own hand is left out (links within `OWN_HAND_REACH_M`,
+    /// 0.3 m): it fills the near field, where the filter would cost more than the
     /// rest of the frame.
     pub robot: Arc<Vec<bool>>,
 }
@@ -164,7 +164,7 @@ const ROBOT_PADDING_M: f32 = 0.03;
 
 /// The links of the camera's own arm whose origins lie this near the camera, metres, are its
 /// hand (wrist and gripper), which the self filter leaves out.
-pub const OWN_HAND_REACH_M: f64 = 0.3;
+const OWN_HAND_REACH_M: f64 = 0.3;
 
 fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, CaptureTiming) {
     let started = std::time::Instant::now();
@@ -197,7 +197,7 @@ fn take(world: &mut World, role: ArmRole, noise_seed: Option<u64>) -> (Capture, 
     // itself, however near an arm it lies. A pixel without return reads what its neighbours
     // show (its colour may be the background's round an arm's edge): each of those is judged
     // on its own.
-    let pose = glam::Affine3A::from_mat3_translation(world_from_camera.matrix3.as_mat3(), world_from_camera.translation.as_vec3());
+    let pose = world_from_camera.as_affine3a();
     let mut robot = super::camera::showing(&robot, &pose, &k, &readings, ROBOT_PADDING_M);
     for ((shown, class), &depth) in robot.iter_mut().zip(&classes).zip(&frame.depth) {
         *shown &= *class == PixelClass::Other || depth <= 0.0;

@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use glam::{Affine3A, DAffine3, Quat};
+use glam::{DAffine3, Quat};
 use rand::RngCore;
 use serde_json::json;
 
@@ -79,12 +79,12 @@ impl Surfaces {
     }
 
     pub fn render(&self, world_from_camera: &DAffine3, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
-        render(&self.as_layers(), &to_affine3a(world_from_camera), intrinsics, range)
+        render(&self.as_layers(), &world_from_camera.as_affine3a(), intrinsics, range)
     }
 
     /// [`render`](Self::render) without the BVH (every ray tests every primitive): the reference.
     pub fn render_reference(&self, world_from_camera: &DAffine3, intrinsics: &Intrinsics, range: DepthRange) -> Frame {
-        render_reference(&self.as_layers(), &to_affine3a(world_from_camera), intrinsics, range)
+        render_reference(&self.as_layers(), &world_from_camera.as_affine3a(), intrinsics, range)
     }
 
     fn as_layers(&self) -> Vec<Layer<'_>> {
@@ -111,10 +111,6 @@ impl Surfaces {
             .collect();
         serde_json::Value::Array(list)
     }
-}
-
-fn to_affine3a(pose: &DAffine3) -> Affine3A {
-    Affine3A::from_mat3_translation(pose.matrix3.as_mat3(), pose.translation.as_vec3())
 }
 
 /// Everything but the apples and the arms: the layer that never moves.

@@ -11,7 +11,7 @@ use crate::sim::CurrentScene;
 pub(super) fn plugin(app: &mut App) {
     // The camera that draws into the window hosts the panels, whichever camera draws the scene.
     app.world_mut().get_resource_or_init::<bevy_egui::EguiGlobalSettings>().auto_create_primary_context = false;
-    app.add_systems(Update, fit_scaled_target);
+    app.add_systems(Update, fit_scaled_target).add_systems(bevy_egui::EguiPrimaryContextPass, show_scaled_target);
     app.init_resource::<ViewFrom>().init_resource::<PointerRay>().init_resource::<PointerTaken>().add_systems(Startup, spawn_camera_and_light).add_systems(
         Update,
         (
@@ -142,9 +142,22 @@ impl OrbitCamera {
 /// 1280×800 window, a scale of 0.35.
 const LOW_RENDER_PIXELS: f32 = 448.0 * 280.0;
 
-/// The image the scene is drawn into at low quality, shown across the window.
+/// The image the scene is drawn into at low quality, shown across the window under the panels.
 #[derive(Resource, Debug)]
-struct ScaledTarget(Handle<Image>);
+struct ScaledTarget {
+    image: Handle<Image>,
+    texture: bevy_egui::egui::TextureId,
+}
+
+/// Paints the low-quality image across the window, beneath every panel.
+fn show_scaled_target(target: Option<Res<ScaledTarget>>, mut contexts: bevy_egui::EguiContexts) -> Result {
+    use bevy_egui::egui;
+    let Some(target) = target else { return Ok(()) };
+    let ctx = contexts.ctx_mut()?;
+    let whole = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+    ctx.layer_painter(egui::LayerId::background()).image(target.texture, ctx.content_rect(), whole, egui::Color32::WHITE);
+    Ok(())
+}
 
 fn scaled_size(window: &Window) -> (u32, u32) {
     let scale = (LOW_RENDER_PIXELS / (window.physical_width() * window.physical_height()).max(1) as f32).sqrt().min(1.0);
@@ -158,6 +171,7 @@ fn spawn_camera_and_light(
     quality: Res<super::Quality>,
     windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
     mut images: ResMut<Assets<Image>>,
+    mut textures: ResMut<bevy_egui::EguiUserTextures>,
 ) {
     // Frame the arms and the tree, from behind and above the arms.
     let scene = &scene.0;
@@ -182,14 +196,13 @@ fn spawn_camera_and_light(
                 Camera { order: 1, clear_color: ClearColorConfig::None, ..default() },
                 Msaa::Off,
                 bevy::camera::visibility::RenderLayers::layer(1),
-                IsDefaultUiCamera,
                 bevy_egui::PrimaryEguiContext,
             ));
-            commands.spawn((Node { position_type: PositionType::Absolute, width: Val::Percent(100.0), height: Val::Percent(100.0), ..default() }, ImageNode::new(image.clone()), GlobalZIndex(-1)));
-            commands.insert_resource(ScaledTarget(image));
+            let texture = textures.add_image(bevy_egui::EguiTextureHandle::Strong(image.clone()));
+            commands.insert_resource(ScaledTarget { image, texture });
         }
         _ => {
-            camera.insert((IsDefaultUiCamera, bevy_egui::PrimaryEguiContext));
+            camera.insert(bevy_egui::PrimaryEguiContext);
         }
     }
     commands.spawn((
@@ -202,9 +215,9 @@ fn spawn_camera_and_light(
 fn fit_scaled_target(target: Option<Res<ScaledTarget>>, windows: Query<&Window, With<bevy::window::PrimaryWindow>>, mut images: ResMut<Assets<Image>>) {
     let (Some(target), Ok(window)) = (target, windows.single()) else { return };
     let (w, h) = scaled_size(window);
-    if let Some(image) = images.get(&target.0)
+    if let Some(image) = images.get(&target.image)
         && (image.width(), image.height()) != (w, h)
-        && let Some(mut image) = images.get_mut(&target.0)
+        && let Some(mut image) = images.get_mut(&target.image)
     {
         image.resize(bevy::render::render_resource::Extent3d { width: w, height: h, depth_or_array_layers: 1 });
     }

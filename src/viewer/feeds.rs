@@ -7,11 +7,13 @@ use bevy::asset::RenderAssetUsages;
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 
+use bevy_egui::{EguiContexts, EguiPrimaryContextPass, EguiTextureHandle, EguiUserTextures, egui};
+
 use crate::scene::ArmRole;
 use crate::sensing::{Capture, output, preview};
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Startup, spawn_panels);
+    app.add_systems(Startup, spawn_panels).add_systems(EguiPrimaryContextPass, show_panels);
     if app.world().contains_resource::<super::playback::Player>() {
         app.add_systems(Update, render_replayed_moment);
     } else {
@@ -19,82 +21,83 @@ pub(super) fn plugin(app: &mut App) {
     }
 }
 
-/// Panel width, percent of the window's width (240 pixels in a 1280-pixel window).
-const PANEL_WIDTH_VW: f32 = 18.75;
+/// Panel width, share of the window's width (240 pixels in a 1280-pixel window).
+const PANEL_WIDTH_SHARE: f32 = 0.1875;
 const REFRESH_S: f32 = 0.5;
 
-/// A panel's caption.
-#[derive(Component)]
-struct FeedLabel(ArmRole);
-
-#[derive(Component)]
-struct Feed {
+/// One arm's two panels: the images drawn into, egui's names for them, and the caption.
+struct Panel {
     role: ArmRole,
-    depth: bool,
+    colour: (Handle<Image>, egui::TextureId),
+    depth: (Handle<Image>, egui::TextureId),
+    /// Image height over width.
+    aspect: f32,
+    label: String,
 }
 
-fn spawn_panels(mut commands: Commands, mut images: ResMut<Assets<Image>>, scene: Res<crate::sim::CurrentScene>) {
-    let column = commands
-        .spawn(Node {
-            position_type: PositionType::Absolute,
-            top: px(8),
-            right: px(8),
-            flex_direction: FlexDirection::Column,
-            row_gap: px(4),
-            ..default()
+/// The panels, S's above G's.
+#[derive(Resource)]
+struct Panels(Vec<Panel>);
+
+fn spawn_panels(mut commands: Commands, mut images: ResMut<Assets<Image>>, mut textures: ResMut<EguiUserTextures>, scene: Res<crate::sim::CurrentScene>) {
+    let panels = [ArmRole::Search, ArmRole::Grasp]
+        .into_iter()
+        .map(|role| {
+            let camera = &scene.0.spec.arms.iter().find(|a| a.role == role).expect("both arms").camera;
+            let mut blank = || {
+                let image = Image::new(
+                    Extent3d { width: camera.width, height: camera.height, depth_or_array_layers: 1 },
+                    TextureDimension::D2,
+                    vec![0; (camera.width * camera.height * 4) as usize],
+                    TextureFormat::Rgba8UnormSrgb,
+                    RenderAssetUsages::default(),
+                );
+                let handle = images.add(image);
+                let id = textures.add_image(EguiTextureHandle::Strong(handle.clone()));
+                (handle, id)
+            };
+            let (colour, depth) = (blank(), blank());
+            Panel { role, colour, depth, aspect: camera.height as f32 / camera.width as f32, label: format!("{} arm camera: colour | depth", role.name()) }
         })
-        .id();
-    for role in [ArmRole::Search, ArmRole::Grasp] {
-        let camera = &scene.0.spec.arms.iter().find(|a| a.role == role).expect("both arms").camera;
-        let aspect = camera.height as f32 / camera.width as f32;
-        let label = commands
-            .spawn((
-                FeedLabel(role),
-                Text::new(format!("{} arm camera: colour | depth", role.name())),
-                TextFont { font_size: FontSize::Px(13.0), ..default() },
-                TextColor(Color::srgb(0.05, 0.05, 0.08)),
-            ))
-            .id();
-        commands.entity(column).add_child(label);
-        let row = commands.spawn(Node { flex_direction: FlexDirection::Row, column_gap: px(4), ..default() }).id();
-        commands.entity(column).add_child(row);
-        for depth in [false, true] {
-            let image = Image::new(
-                Extent3d { width: camera.width, height: camera.height, depth_or_array_layers: 1 },
-                TextureDimension::D2,
-                vec![0; (camera.width * camera.height * 4) as usize],
-                TextureFormat::Rgba8UnormSrgb,
-                RenderAssetUsages::default(),
-            );
-            let panel = commands
-                .spawn((Feed { role, depth }, ImageNode::new(images.add(image)), Node { width: vw(PANEL_WIDTH_VW), aspect_ratio: Some(1.0 / aspect), ..default() }))
-                .id();
-            commands.entity(row).add_child(panel);
+        .collect();
+    commands.insert_resource(Panels(panels));
+}
+
+/// Top right: each arm's caption, then its colour and depth images side by side.
+fn show_panels(mut contexts: EguiContexts, panels: Res<Panels>) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let width = ctx.content_rect().width() * PANEL_WIDTH_SHARE;
+    egui::Area::new(egui::Id::new("camera panels")).anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0]).interactable(false).show(ctx, |ui| {
+        ui.spacing_mut().item_spacing = egui::vec2(4.0, 4.0);
+        for panel in &panels.0 {
+            ui.label(egui::RichText::new(&panel.label).size(13.0).color(egui::Color32::from_rgb(13, 13, 20)));
+            ui.horizontal(|ui| {
+                for (_, id) in [&panel.colour, &panel.depth] {
+                    ui.image((*id, egui::vec2(width, width * panel.aspect)));
+                }
+            });
         }
-    }
+    });
+    Ok(())
 }
 
 /// Draws a capture into its role's two panels.
 fn draw(world: &mut World, shot: &Capture) {
     let colour = output::outline_detections(&shot.frame, &shot.world_from_camera, &shot.detections);
     let depth = output::depth_colormap(&shot.frame, 0.2, 2.5);
-    let mut feeds = world.query::<(&Feed, &ImageNode)>();
-    let targets: Vec<(bool, Handle<Image>)> = feeds.iter(world).filter(|(f, _)| f.role == shot.role).map(|(f, n)| (f.depth, n.image.clone())).collect();
+    let Some(panel) = world.resource::<Panels>().0.iter().find(|p| p.role == shot.role) else { return };
+    let targets = [(panel.colour.0.clone(), colour), (panel.depth.0.clone(), depth)];
     let mut images = world.resource_mut::<Assets<Image>>();
-    for (is_depth, handle) in targets {
+    for (handle, pixels) in targets {
         if let Some(mut image) = images.get_mut(&handle) {
-            let pixels = if is_depth { &depth } else { &colour };
             image.data = Some(pixels.iter().flat_map(|p| [p[0], p[1], p[2], 255]).collect());
         }
     }
 }
 
 fn set_label(world: &mut World, role: ArmRole, text: String) {
-    let mut labels = world.query::<(&FeedLabel, &mut Text)>();
-    for (label, mut t) in labels.iter_mut(world) {
-        if label.0 == role && t.0 != text {
-            t.0.clone_from(&text);
-        }
+    if let Some(panel) = world.resource_mut::<Panels>().0.iter_mut().find(|p| p.role == role) {
+        panel.label = text;
     }
 }
 

@@ -1,31 +1,24 @@
 //! Heads-up text: scene, simulated time, strategy, both arms' states, and the mouse controls.
+//! Drawn with egui, the viewer's one UI stack (no `bevy_ui` and its second text stack).
 
 use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
 
 use crate::sim::{CurrentScene, EpisodeStatus, SimClock, SimSettings};
 
 pub(super) fn plugin(app: &mut App) {
-    app.add_systems(Startup, spawn_hud).add_systems(Update, update_hud);
-}
-
-#[derive(Component)]
-struct HudText;
-
-fn spawn_hud(mut commands: Commands) {
-    commands.spawn((HudText, hud_text()));
+    app.add_systems(EguiPrimaryContextPass, update_hud);
 }
 
 /// The heads-up text's look and place, top left: the run's HUD and the replay's timeline.
-pub(super) fn hud_text() -> impl Bundle {
-    (
-        Text::new(""),
-        TextFont { font_size: FontSize::Px(16.0), ..default() },
-        TextColor(Color::srgb(0.05, 0.05, 0.08)),
-        Node { position_type: PositionType::Absolute, top: px(10), left: px(12), ..default() },
-    )
+pub(super) fn show_hud(ctx: &egui::Context, id: &str, text: &str) {
+    egui::Area::new(egui::Id::new(id)).anchor(egui::Align2::LEFT_TOP, [12.0, 10.0]).interactable(false).show(ctx, |ui| {
+        ui.label(egui::RichText::new(text).size(15.0).color(egui::Color32::from_rgb(13, 13, 20)));
+    });
 }
 
 fn update_hud(
+    mut contexts: EguiContexts,
     scene: Res<CurrentScene>,
     clock: Res<SimClock>,
     settings: Res<SimSettings>,
@@ -33,8 +26,7 @@ fn update_hud(
     states: (Res<State<crate::fsm::HarvestState>>, Res<State<crate::fsm::SearchState>>),
     graph: Res<crate::sim::Graph>,
     harvest: Res<crate::world::Harvest>,
-    mut text: Query<&mut Text, With<HudText>>,
-) {
+) -> Result {
     let scene = &scene.0;
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
     let outcome = status.outcome.map_or("running", |o| o.name());
@@ -51,9 +43,6 @@ fn update_hud(
         graph.apples(crate::graph::AppleNode::Blue).len(),
         harvest.picked.len(),
     );
-    for mut t in &mut text {
-        if t.0 != line {
-            t.0.clone_from(&line);
-        }
-    }
+    show_hud(contexts.ctx_mut()?, "hud", &line);
+    Ok(())
 }

@@ -61,7 +61,10 @@ pub enum Quality {
 fn scene_window(title: String, view: &ViewOptions) -> App {
     let window = Window { title, resolution: WindowResolution::new(view.size.0, view.size.1), ..default() };
     let mut app = App::new();
-    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }))
+    // For a screenshot every pipeline is compiled before the frame that needs it: the frame
+    // asked for shows the whole scene however slowly this machine translates shaders.
+    let render = bevy::render::RenderPlugin { synchronous_pipeline_compilation: view.screenshot.is_some(), ..default() };
+    app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }).set(render))
         .insert_resource(ClearColor(Color::srgb(0.62, 0.75, 0.90)))
         .insert_resource(GlobalAmbientLight { brightness: 350.0, ..default() })
         .insert_resource(view.quality)

@@ -46,9 +46,8 @@ pub(super) struct Shown(pub Option<Moment>);
 pub(super) fn plugin(app: &mut App) {
     app.init_resource::<Shown>()
         .add_systems(Update, (controls.run_if(not(bevy_egui::input::egui_wants_any_keyboard_input)), advance, show, place_links).chain())
-        .add_systems(Update, (draw_graph, draw_contacts, update_hud).after(show))
-        .add_systems(Startup, spawn_hud)
-        .add_systems(bevy_egui::EguiPrimaryContextPass, timeline_panel);
+        .add_systems(Update, (draw_graph, draw_contacts).after(show))
+        .add_systems(bevy_egui::EguiPrimaryContextPass, (timeline_panel, update_hud));
 }
 
 /// The timeline as a slider to drag, with the play and jump buttons.
@@ -241,23 +240,14 @@ fn draw_graph(shown: Res<Shown>, mut gizmos: Gizmos) {
     }
 }
 
-#[derive(Component)]
-struct TimelineText;
-
-fn spawn_hud(mut commands: Commands) {
-    commands.spawn((TimelineText, super::hud::hud_text()));
-}
-
-fn update_hud(player: Res<Player>, shown: Res<Shown>, mut text: Query<&mut Text, With<TimelineText>>) {
-    let Some(moment) = &shown.0 else { return };
-    let Ok(mut text) = text.single_mut() else { return };
+fn update_hud(mut contexts: bevy_egui::EguiContexts, player: Res<Player>, shown: Res<Shown>) -> Result {
+    let Some(moment) = &shown.0 else { return Ok(()) };
     let dt = player.timeline.recording.header.timestep_s;
     let last = player.timeline.recording.ticks.last().map_or(0, |t| t.tick);
-    // The default font has no block or arrow glyphs.
     let bar_width = 30;
     let filled = (player.at * bar_width) / player.timeline.len().max(1);
     let bar: String = (0..bar_width).map(|i| if i < filled { '=' } else if i == filled { '|' } else { '-' }).collect();
-    text.0 = format!(
+    let text = format!(
         "REPLAY {} (seed {}, {})\n[{bar}]\ntick {} of {last}, t = {:.2} s, {} x{}\nG {} | S {} | {} picked\ngraph: {} nodes | {}\nSpace play/pause, Left/Right tick (Shift: 1 s)\nUp/Down speed, Home/End\nP/H/C/S: next pick/HPIRC/contact/state",
         player.timeline.recording.header.scene_path,
         player.timeline.recording.header.seed,
@@ -272,4 +262,6 @@ fn update_hud(player: Res<Player>, shown: Res<Shown>, mut text: Query<&mut Text,
         moment.graph.nodes.len(),
         player.note,
     );
+    super::hud::show_hud(contexts.ctx_mut()?, "timeline text", &text);
+    Ok(())
 }
