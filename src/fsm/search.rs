@@ -414,10 +414,10 @@ fn search_pose_allowed(world: &mut World, pose: &DAffine3) -> Result<Vec<f64>, P
         graph.nodes().filter(|(n, node)| matches!(node.kind, NodeKind::Position { .. }) || red.contains(n)).map(|(_, node)| node.position).collect()
     };
     for qi in joint_path(&q, &goal) {
-        if !clear_of_grasp(world, &qi, &g_links) {
+        let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
+        if !clear_of_grasp(&s_links, &g_links) {
             return Err(PoseRefused::NearGrasp);
         }
-        let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
         if s_links.iter().any(|a| places.iter().any(|&p| segment_distance(a.0, a.1, p, p) < GRAPH_CLEARANCE_M)) {
             return Err(PoseRefused::NearGraspPlaces);
         }
@@ -480,9 +480,9 @@ fn search_balls(world: &mut World, hand: &Balls, q: &[f64]) -> (Balls, Balls) {
     (segment_balls(&links, LINK_BALL_RADIUS_M, LINK_BALL_SPACING_M), hand.iter().map(|&(c, r)| (tcp.transform_point3(c), r)).collect())
 }
 
-/// Whether S's links at joints `q` keep [`ARM_CLEARANCE_M`] from G's (`g_links`), by kinematics.
-fn clear_of_grasp(world: &mut World, q: &[f64], g_links: &[(DVec3, DVec3)]) -> bool {
-    arm_segments(world, ArmRole::Search, Some(q)).iter().all(|a| g_links.iter().all(|b| segment_distance(a.0, a.1, b.0, b.1) >= ARM_CLEARANCE_M))
+/// Whether S's links (`s_links`) keep [`ARM_CLEARANCE_M`] from G's (`g_links`), by kinematics.
+fn clear_of_grasp(s_links: &[(DVec3, DVec3)], g_links: &[(DVec3, DVec3)]) -> bool {
+    s_links.iter().all(|a| g_links.iter().all(|b| segment_distance(a.0, a.1, b.0, b.1) >= ARM_CLEARANCE_M))
 }
 
 /// Whether S's joint move from where it stands to `goal` may be made: clear of G's links at
@@ -490,7 +490,7 @@ fn clear_of_grasp(world: &mut World, q: &[f64], g_links: &[(DVec3, DVec3)]) -> b
 pub(super) fn search_move_seen_free(world: &mut World, goal: &[f64]) -> bool {
     let g_links = arm_segments(world, ArmRole::Grasp, None);
     let q = arm(world, ArmRole::Search).q.clone();
-    joint_path(&q, goal).iter().all(|qi| clear_of_grasp(world, qi, &g_links)) && move_seen_free(world, goal)
+    joint_path(&q, goal).iter().all(|qi| clear_of_grasp(&arm_segments(world, ArmRole::Search, Some(qi)), &g_links)) && move_seen_free(world, goal)
 }
 
 /// Whether S's joint move from where it stands to `goal` is seen free, from S's own frames
