@@ -89,30 +89,41 @@ pub enum Blocked {
 /// clearance: a piece of wood against the leaf's back then still reaches into the checked part.
 pub const HIDDEN_CLEARANCE_M: f64 = 0.0025;
 
-/// CHECK_VISIBLE: with p = camera_from_world · q, require min_range ≤ p.z ≤ max_range; project p
-/// to (u, v); with w = ⌈clearance · fx / p.z⌉, every pixel of [⌊u⌋−w, ⌊u⌋+w] × [⌊v⌋−w, ⌊v⌋+w] lies
-/// in the image and shows its ray free up to a depth ≥ p.z + clearance ([`readings`](crate::sensing::classify::readings):
-/// its depth; the whole range for sky; for a surface without return, the nearest return within
-/// two pixels). Pixels in `view.ignore` are skipped. A pixel that falls short blocks, except
+/// CHECK_VISIBLE: with p = camera_from_world · q, require min_range ≤ p.z ≤ max_range; the
+/// ball of radius `clearance` round p, grown by the spacing of neighbouring pixels' rays at its
+/// far side ([`ray_spacing`]), must lie in the image (its silhouette's bounding square of pixels,
+/// round (⌊u⌋, ⌊v⌋)); every pixel of that square whose ray passes through the grown ball must
+/// show its ray free ([`readings`](crate::sensing::classify::readings): its depth; the whole
+/// range for sky; for a surface without return, the nearest return within two pixels) up to
+/// where the ray leaves it. Pixels in `view.ignore` are skipped. A pixel that falls short blocks, except
 /// where the part of its ray within the point's clearance is shown free by one of
 /// `view.witnesses` ([`check_segment`], clearance [`HIDDEN_CLEARANCE_M`]): for a surface without
 /// any return, all of that part; with soft leaves, for a leaf, the part from [`LEAF_THICKNESS`]
 /// + 2 · [`HIDDEN_CLEARANCE_M`] behind it on (a leaf does not block at its own depth).
+///
+/// Builds before 2026-12-21 read every pixel of the square ⌈clearance · fx / p.z⌉ round the
+/// projection up to p.z + clearance: a twig beside the ball, or behind its middle, blocked it.
 pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), Blocked> {
     let p = view.camera_from_world.transform_point3(q);
     if !(p.z >= view.min_range && p.z <= view.max_range) {
         return Err(Blocked::OutOfRange { z: p.z });
     }
     let k = &view.intrinsics;
+    let grown = clearance + ray_spacing(k, p.z + clearance);
+    if p.z <= grown {
+        return Err(Blocked::OutOfRange { z: p.z });
+    }
     let u = k.fx * p.x / p.z + k.cx;
     let v = k.fy * p.y / p.z + k.cy;
-    let w = (clearance * k.fx / p.z).ceil() as i64;
+    // The silhouette of a ball of radius r at depth z spans r · f / √(z² − r²) pixels each side.
+    let w = (grown * k.fx.max(k.fy) / (p.z * p.z - grown * grown).sqrt()).ceil() as i64;
     let (u0, v0) = (u.floor() as i64 - w, v.floor() as i64 - w);
     let (u1, v1) = (u.floor() as i64 + w, v.floor() as i64 + w);
     if u0 < 0 || v0 < 0 || u1 >= k.width as i64 || v1 >= k.height as i64 {
         return Err(Blocked::OutsideImage);
     }
-    let needed = p.z + clearance;
+    // No ray leaves the grown ball deeper than this.
+    let needed = p.z + grown;
     // Ignored pixels only read deeper than what they vouch for, so the bound holds with them too.
     if let Some(nearest) = view.nearest
         && nearest.lower_bound((u0 as usize, v0 as usize), (u1 as usize, v1 as usize)).is_some_and(|least| least as f64 >= needed)
@@ -130,8 +141,11 @@ pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), B
             if view.ignore.is_some_and(|m| m[i]) || view.free_to(i) >= needed {
                 continue;
             }
-            let (u, v, class) = (col as u32, row as u32, view.class(i));
             let depth = view.free_to(i);
+            if leaves_ball(k.ray(col as f64, row as f64).as_dvec3(), p, grown).is_none_or(|leaves_at| depth >= leaves_at) {
+                continue;
+            }
+            let (u, v, class) = (col as u32, row as u32, view.class(i));
             match class {
                 _ if depth <= 0.0 => hidden.push((u, v, None)),
                 PixelClass::Leaf if view.leaves == LeafRule::Soft => hidden.push((u, v, Some(depth))),
@@ -148,6 +162,21 @@ pub fn check_visible(q: DVec3, view: &DepthView, clearance: f64) -> Result<(), B
         Some((u, v, None)) => Err(Blocked::NoReturn { u, v, class: view.class(v as usize * width + u as usize) }),
         None => Ok(()),
     }
+}
+
+/// How far apart neighbouring pixels' rays lie at depth `z`: anything thinner could pass
+/// between them unseen.
+fn ray_spacing(k: &Intrinsics, z: f64) -> f64 {
+    z / k.fx.min(k.fy)
+}
+
+/// The depth at which the ray `ray · t` (camera frame, z = 1, t its depth) leaves the ball of
+/// `radius` round `p`, if it meets it.
+fn leaves_ball(ray: DVec3, p: DVec3, radius: f64) -> Option<f64> {
+    let a = ray.length_squared();
+    let nearest_t = ray.dot(p) / a;
+    let half_chord_squared = (radius * radius - (p.length_squared() - nearest_t * nearest_t * a)) / a;
+    (half_chord_squared >= 0.0).then(|| nearest_t + half_chord_squared.sqrt())
 }
 
 /// Whether a witness shows free the part of pixel (u, v)'s ray that lies within `clearance` of
@@ -323,8 +352,10 @@ mod tests {
         let depth = wall(2.0);
         let v = view(&depth);
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, 1.0), &v, 0.1), Ok(()));
-        // p.z + clearance = 2.0 exactly is still free; a hair further is not.
-        assert_eq!(check_visible(DVec3::new(0.0, 0.0, 1.9), &v, 0.1), Ok(()));
+        // The ball grows by the rays' spacing at its far side, (p.z + 0.1) / 50: at p.z = 1.86 it
+        // reaches 1.86 + 0.1 + 0.039 = 1.999, still free; a little further it is not.
+        assert_eq!(check_visible(DVec3::new(0.0, 0.0, 1.86), &v, 0.1), Ok(()));
+        assert!(matches!(check_visible(DVec3::new(0.0, 0.0, 1.88), &v, 0.1), Err(Blocked::Occupied { .. })));
         assert!(matches!(check_visible(DVec3::new(0.0, 0.0, 1.95), &v, 0.1), Err(Blocked::Occupied { .. })));
     }
 
@@ -335,10 +366,11 @@ mod tests {
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, 0.05), &v, 0.01), Err(Blocked::OutOfRange { z: 0.05 }));
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, -1.0), &v, 0.01), Err(Blocked::OutOfRange { z: -1.0 }));
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, 11.0), &v, 0.01), Err(Blocked::OutOfRange { z: 11.0 }));
-        // u = 50 · 0.55 + 31.5 = 59, w = ⌈0.1 · 50⌉ = 5: column 64 is past the border (63).
+        // u = 50 · 0.55 + 31.5 = 59; the ball grown by the rays' spacing (0.1 + 1.1 / 50) spans
+        // w = ⌈0.122 · 50 / √(1 − 0.122²)⌉ = 7 pixels: column 66 is past the border (63).
         assert_eq!(check_visible(DVec3::new(0.55, 0.0, 1.0), &v, 0.1), Err(Blocked::OutsideImage));
-        // u = 57.5, ⌊u⌋ + w = 62: inside.
-        assert_eq!(check_visible(DVec3::new(0.52, 0.0, 1.0), &v, 0.1), Ok(()));
+        // u = 55, ⌊u⌋ + w = 62: inside.
+        assert_eq!(check_visible(DVec3::new(0.47, 0.0, 1.0), &v, 0.1), Ok(()));
     }
 
     #[test]
@@ -347,7 +379,7 @@ mod tests {
         let sky = vec![PixelClass::Sky; depth.len()];
         let sky_readings = readings(&depth, &sky, W as usize, 10.0);
         let v = DepthView { classes: Some(&sky), readings: Some(&sky_readings), ..view(&depth) };
-        assert_eq!(check_visible(DVec3::new(0.0, 0.0, 9.85), &v, 0.1), Ok(()));
+        assert_eq!(check_visible(DVec3::new(0.0, 0.0, 9.6), &v, 0.1), Ok(()));
         assert!(check_visible(DVec3::new(0.0, 0.0, 9.95), &v, 0.1).is_err());
         // A surface with no return (nearer than the least range, or a dropout) vouches for
         // nothing, and without classes every pixel is a surface.
@@ -430,16 +462,35 @@ mod tests {
         assert_eq!(check_visible(DVec3::new(0.0, 0.0, 0.12), &soft, 0.02), Ok(()));
     }
 
+    /// A pixel blocks only where its ray passes through the ball (grown by the rays' spacing) and
+    /// shows something before the ray leaves it: not the corners of the ball's square, and not
+    /// what lies beside it or behind where the ray leaves.
     #[test]
-    fn the_window_is_exactly_w_pixels_each_side() {
-        // A near obstacle at one pixel: q projects to (31.5, 23.5), so ⌊u⌋ = 31, ⌊v⌋ = 23; at
-        // z = 1 with clearance 0.1, w = 5: columns 26..=36 and rows 18..=28 are tested.
-        for (col, row, blocks) in [(26, 23, true), (36, 23, true), (25, 23, false), (37, 23, false), (31, 18, true), (31, 28, true), (31, 17, false), (31, 29, false), (36, 28, true)] {
-            let mut depth = wall(5.0);
-            depth[row * W as usize + col] = 0.5;
-            let v = view(&depth);
-            let r = check_visible(DVec3::new(0.0, 0.0, 1.0), &v, 0.1);
-            assert_eq!(r.is_err(), blocks, "pixel ({col}, {row}): {r:?}");
+    fn a_pixel_blocks_only_where_its_ray_meets_the_ball() {
+        // q = (0, 0, 1), clearance 0.1: the rays' spacing at 1.1 m is 1.1 / 50 = 0.022, so the
+        // grown ball has radius 0.122. Pixel (c, r)'s ray is ((c − 31.5) / 50, (r − 23.5) / 50, 1);
+        // it passes about 50 · |offset| / 50 = |offset| from q at depth 1.
+        // (column, row, obstacle depth, blocks):
+        for (col, row, depth, blocks) in [
+            // Through the middle: the ray leaves the grown ball at about 1.12.
+            (31, 23, 1.05, true),
+            (31, 23, 1.125, false),
+            // 0.09 off, leaving it at about 1.07; the old square rule blocked anything short of 1.1.
+            (36, 23, 1.02, true),
+            (36, 23, 1.08, false),
+            (31, 28, 1.02, true),
+            // 0.11 off: outside the ball itself, within its growth, leaving it at about 1.04.
+            (37, 23, 1.03, true),
+            (37, 23, 1.05, false),
+            // 0.13 off, and the square's corner (0.127 off): the ray misses, however near the obstacle.
+            (38, 23, 0.5, false),
+            (36, 28, 0.5, false),
+            (26, 18, 0.5, false),
+        ] {
+            let mut image = wall(5.0);
+            image[row * W as usize + col] = depth;
+            let r = check_visible(DVec3::new(0.0, 0.0, 1.0), &view(&image), 0.1);
+            assert_eq!(r.is_err(), blocks, "pixel ({col}, {row}) at {depth}: {r:?}");
         }
     }
 
