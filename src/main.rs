@@ -224,6 +224,17 @@ enum Command {
         #[command(flatten)]
         episode: EpisodeArgs,
     },
+    /// Measure the crop from the scene's true geometry, tree by tree, as orchard figures: apples
+    /// per tree and in G's reach, how deep they hang behind the canopy face, leaf area index and
+    /// density, the share G's start view sees and the share accessible.
+    Crop {
+        /// Scene file.
+        scene: PathBuf,
+        /// Trees, as A..B (B excluded): tree N is `run --tree-seed N`'s (a procedural scene only;
+        /// without it the scene's own tree).
+        #[arg(long, value_name = "A..B", value_parser = parse_range)]
+        tree_seeds: Option<std::ops::Range<u64>>,
+    },
     /// Render one RGB-D frame from an arm's camera and write it with its detections.
     Sense {
         /// Scene file.
@@ -474,6 +485,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             println!("node {} {found} after {} views; written to {}", exported.node, exported.views, out.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Crop { scene, tree_seeds } => crop(&scene, tree_seeds),
         Command::Sense { scene, arm, joints, noise, repeat, out } => {
             let role = match arm {
                 ArmChoice::Grasp => ArmRole::Grasp,
@@ -481,6 +493,85 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             };
             sense(load(&scene)?, role, joints, noise.map(|n| matches!(n, OnOff::On)), repeat, &out)
         }
+    }
+}
+
+/// An apple counts as visible from G's side when G's start view sees at least this share of its
+/// disc.
+const CROP_VISIBLE_SHARE: f64 = 0.5;
+
+/// `pomona crop`: each tree's figures (from the truth at the start of a run: `audit`'s ground
+/// truth, `metrics::crop`'s canopy), then their medians and ranges.
+fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCode, Failure> {
+    use pomona::metrics::crop::{canopy, quantile};
+    let base = load(path)?;
+    let procedural = matches!(base.spec.tree, pomona::scene::TreeSpec::Procedural(_));
+    let seeds: Vec<Option<u64>> = match (tree_seeds, procedural) {
+        (Some(r), true) => r.map(Some).collect(),
+        (Some(_), false) => return Err(Failure { message: format!("pomona crop: {}: --tree-seeds needs a procedural tree; this scene's tree is explicit (measure it without --tree-seeds)", path.display()), status: 2 }),
+        (None, _) => vec![None],
+    };
+    let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(seeds.len() as u64) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} trees, {elapsed} elapsed, about {eta} to go").expect("a valid template"));
+    let (mut apples, mut in_reach, mut lai, mut lad, mut depths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut reach_total, mut visible, mut accessible) = (0usize, 0usize, 0usize);
+    for seed in &seeds {
+        let scene = match seed {
+            Some(s) => Arc::new(base.with_tree_seed(*s)?),
+            None => base.clone(),
+        };
+        let mut app = headless_app(scene.clone(), RunOptions::default());
+        step_ticks(&mut app, 1);
+        let truth = app.world().resource::<pomona::audit::GroundTruth>().apples.clone();
+        let g = scene.spec.arms.iter().find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm").base.position;
+        let leaves = &scene.geometry.leaves;
+        let centre = leaves.iter().map(|l| l.center).sum::<glam::DVec3>() / leaves.len().max(1) as f64;
+        let Some(c) = canopy(&scene.geometry, centre - g) else {
+            return Err(Failure { message: format!("pomona crop: {}{}: the tree has too few leaves for a canopy", path.display(), seed.map_or(String::new(), |s| format!(", tree {s}"))), status: 1 });
+        };
+        apples.push(truth.len() as f64);
+        in_reach.push(truth.iter().filter(|a| a.in_reach).count() as f64);
+        lai.push(c.leaf_area_index());
+        lad.push(c.leaf_area_density());
+        for a in truth.iter().filter(|a| a.in_reach) {
+            reach_total += 1;
+            visible += (a.visible_from_grasp_start >= CROP_VISIBLE_SHARE) as usize;
+            accessible += a.accessible as usize;
+            depths.push(c.apple_depths_m[a.index]);
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let kind = if procedural { "procedural" } else { "explicit" };
+    let spread = |v: &mut Vec<f64>, scale: f64, digits: usize| {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            return "—".to_owned();
+        }
+        let (lo, mid, hi) = (v[0] * scale, quantile(v, 0.5) * scale, v[v.len() - 1] * scale);
+        if v.len() == 1 { format!("{mid:.digits$}") } else { format!("{mid:.digits$} ({lo:.digits$}–{hi:.digits$})") }
+    };
+    let share = |n: usize| if reach_total == 0 { "—".to_owned() } else { format!("{:.0} % ({n}/{reach_total})", 100.0 * n as f64 / reach_total as f64) };
+    let deep = depths.iter().filter(|&&d| d > 0.15).count();
+    println!("{}: {} tree(s) of kind {kind}{}", path.display(), seeds.len(), tree_seeds_note(&seeds));
+    println!("| figure | median (least–most over the trees) |");
+    println!("|---|---|");
+    println!("| apples per tree | {} |", spread(&mut apples, 1.0, 0));
+    println!("| apples in G's reach per tree | {} |", spread(&mut in_reach, 1.0, 0));
+    println!("| depth behind the canopy face, apples in reach (cm) | {} |", spread(&mut depths, 100.0, 0));
+    println!("| apples in reach more than 15 cm behind the face | {} |", share(deep));
+    println!("| leaf area index (leaf area / canopy footprint) | {} |", spread(&mut lai, 1.0, 2));
+    println!("| leaf area density (m² / m³) | {} |", spread(&mut lad, 1.0, 2));
+    println!("| apples in reach G's start view sees (half the disc or more) | {} |", share(visible));
+    println!("| apples in reach accessible (a hard-free approach with IK) | {} |", share(accessible));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// ", tree seeds A..B" for measured procedural trees.
+fn tree_seeds_note(seeds: &[Option<u64>]) -> String {
+    match (seeds.first().copied().flatten(), seeds.last().copied().flatten()) {
+        (Some(a), Some(b)) => format!(", tree seeds {a}..{}", b + 1),
+        _ => String::new(),
     }
 }
 

@@ -126,7 +126,7 @@ fn view_without_a_display_runs_headless() {
 fn help_lists_every_command() {
     let out = pomona(&["--help"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    for cmd in ["view", "run", "edit", "replay", "bench", "sense", "hpirc"] {
+    for cmd in ["view", "run", "edit", "replay", "bench", "sense", "hpirc", "crop"] {
         assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
     }
 }
@@ -155,6 +155,25 @@ fn sense_writes_the_frame_files() {
     let reader = decoder.read_info().unwrap();
     let info = reader.info();
     assert_eq!((info.width, info.height, info.bit_depth), (640, 480, png::BitDepth::Sixteen));
+}
+
+/// `crop` measures procedural trees by seed and an explicit tree as it is; it refuses seeds for
+/// an explicit tree. The lab's four apples all hang in G's reach, accessible.
+#[test]
+fn crop_measures_trees_and_refuses_seeds_for_an_explicit_one() {
+    let out = pomona(&["crop", "scenes/orchard.ron", "--tree-seeds", "0..3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("3 tree(s) of kind procedural, tree seeds 0..3"), "{text}");
+    for figure in ["apples per tree", "depth behind the canopy face", "leaf area index", "leaf area density", "start view sees", "accessible"] {
+        assert!(text.contains(figure), "{figure} missing:\n{text}");
+    }
+    let lab = pomona(&["crop", "scenes/lab.ron"]);
+    let text = String::from_utf8_lossy(&lab.stdout);
+    assert!(lab.status.success() && text.contains("| apples in G's reach per tree | 4 |") && text.contains("accessible (a hard-free approach with IK) | 100 % (4/4) |"), "{text}");
+    let refused = pomona(&["crop", "scenes/lab.ron", "--tree-seeds", "0..2"]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("scenes/lab.ron: --tree-seeds needs a procedural tree"));
 }
 
 #[test]

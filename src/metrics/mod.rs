@@ -3,6 +3,7 @@
 //! Fields the current build does not compute yet are `None`, printed as `null`, so that tools
 //! reading the JSON see every key from the start and can tell "not measured" from zero.
 
+pub mod crop;
 pub mod ground_truth;
 
 use std::collections::BTreeMap;
