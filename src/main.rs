@@ -226,7 +226,8 @@ enum Command {
     },
     /// Measure the crop from the scene's true geometry, tree by tree, as orchard figures: apples
     /// per tree and in G's reach, how deep they hang behind the canopy face, leaf area index and
-    /// density, the share G's start view sees and the share accessible.
+    /// density, the shares seen from G's side of the row and in G's start view, and the share
+    /// accessible.
     Crop {
         /// Scene file.
         scene: PathBuf,
@@ -496,8 +497,8 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
     }
 }
 
-/// An apple counts as visible from G's side when G's start view sees at least this share of its
-/// disc.
+/// An apple counts as half seen when at least this share of its disc is (from G's side of the
+/// row, or in G's start view).
 const CROP_VISIBLE_SHARE: f64 = 0.5;
 
 /// `pomona crop`: each tree's figures (from the truth at the start of a run: `audit`'s ground
@@ -514,7 +515,7 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
     let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(seeds.len() as u64) } else { indicatif::ProgressBar::hidden() };
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} trees, {elapsed} elapsed, about {eta} to go").expect("a valid template"));
     let (mut apples, mut in_reach, mut lai, mut lad, mut depths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut reach_total, mut visible, mut accessible) = (0usize, 0usize, 0usize);
+    let (mut reach_total, mut visible, mut side, mut side_half, mut accessible) = (0usize, 0usize, 0usize, 0usize, 0usize);
     for seed in &seeds {
         let scene = match seed {
             Some(s) => Arc::new(base.with_tree_seed(*s)?),
@@ -529,6 +530,7 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
         let Some(c) = canopy(&scene.geometry, centre - g) else {
             return Err(Failure { message: format!("pomona crop: {}{}: the tree has too few leaves for a canopy", path.display(), seed.map_or(String::new(), |s| format!(", tree {s}"))), status: 1 });
         };
+        let seen_from_side = pomona::metrics::crop::seen_from_side(&scene.spec, &scene.geometry, centre - g);
         apples.push(truth.len() as f64);
         in_reach.push(truth.iter().filter(|a| a.in_reach).count() as f64);
         lai.push(c.leaf_area_index());
@@ -536,6 +538,8 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
         for a in truth.iter().filter(|a| a.in_reach) {
             reach_total += 1;
             visible += (a.visible_from_grasp_start >= CROP_VISIBLE_SHARE) as usize;
+            side += (seen_from_side[a.index] > 0.0) as usize;
+            side_half += (seen_from_side[a.index] >= CROP_VISIBLE_SHARE) as usize;
             accessible += a.accessible as usize;
             depths.push(c.apple_depths_m[a.index]);
         }
@@ -562,6 +566,8 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
     println!("| apples in reach more than 15 cm behind the face | {} |", share(deep));
     println!("| leaf area index (leaf area / canopy footprint) | {} |", spread(&mut lai, 1.0, 2));
     println!("| leaf area density (m² / m³) | {} |", spread(&mut lad, 1.0, 2));
+    println!("| apples in reach seen from G's side of the row, some of the disc | {} |", share(side));
+    println!("| apples in reach seen from G's side of the row, half the disc or more | {} |", share(side_half));
     println!("| apples in reach G's start view sees (half the disc or more) | {} |", share(visible));
     println!("| apples in reach accessible (a hard-free approach with IK) | {} |", share(accessible));
     Ok(ExitCode::SUCCESS)

@@ -165,7 +165,7 @@ fn crop_measures_trees_and_refuses_seeds_for_an_explicit_one() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("3 tree(s) of kind procedural, tree seeds 0..3"), "{text}");
-    for figure in ["apples per tree", "depth behind the canopy face", "leaf area index", "leaf area density", "start view sees", "accessible"] {
+    for figure in ["apples per tree", "depth behind the canopy face", "leaf area index", "leaf area density", "seen from G's side of the row", "start view sees", "accessible"] {
         assert!(text.contains(figure), "{figure} missing:\n{text}");
     }
     let lab = pomona(&["crop", "scenes/lab.ron"]);

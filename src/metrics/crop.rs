@@ -6,8 +6,10 @@
 
 use glam::{DVec2, DVec3};
 
-use crate::scene::SceneGeometry;
-use crate::scene::layout::LEAF_ASPECT;
+use crate::scene::layout::{LEAF_ASPECT, PartKind, world_parts};
+use crate::scene::{SceneGeometry, SceneSpec};
+use crate::sensing::primitive_shape;
+use crate::sensing::raycast::RayScene;
 
 /// The canopy face G looks at lies this far into the leaves along G's line of sight: the
 /// depth that this share of leaves lies in front of. A lower share would follow a stray leaf.
@@ -59,6 +61,48 @@ pub fn canopy(geometry: &SceneGeometry, toward: DVec3) -> Option<Canopy> {
     Some(Canopy { leaf_area_m2, footprint_m2, volume_m3: footprint_m2 * (high - low), apple_depths_m })
 }
 
+/// Rays per apple in [`seen_from_side`]: across its disc, on a square grid 0.4 of its radius apart.
+const SIDE_RAYS_GRID: i32 = 2;
+
+/// The share of each apple's disc (scene order) seen from G's side of the row: parallel rays
+/// along `toward`'s horizontal part, from in front of the whole tree, across the apple's disc
+/// (a grid of points within its radius); an apple is seen where a ray's first hit among the
+/// tree's wood, leaves and apples is the apple itself. The view of someone walking the row's
+/// side, as a counting of fruit from one side surveys it: every apple from straight ahead, not
+/// G's one camera pose.
+pub fn seen_from_side(spec: &SceneSpec, geometry: &SceneGeometry, toward: DVec3) -> Vec<f64> {
+    let Some(axis) = toward.with_z(0.0).try_normalize() else { return vec![0.0; geometry.apples.len()] };
+    let parts: Vec<_> = world_parts(spec, geometry).into_iter().filter(|p| matches!(p.kind, PartKind::Branch(_) | PartKind::Leaf(_) | PartKind::Apple(_))).collect();
+    let shapes: Vec<_> = parts.iter().map(|p| primitive_shape(p.primitive, &p.pose)).collect();
+    let scene = RayScene::new(&shapes);
+    let front = parts.iter().map(|p| p.pose.translation.dot(axis)).fold(f64::INFINITY, f64::min) - 1.0;
+    let (across, up) = (axis.cross(DVec3::Z).normalize(), DVec3::Z);
+    geometry
+        .apples
+        .iter()
+        .enumerate()
+        .map(|(i, apple)| {
+            let own = parts.iter().position(|p| p.kind == PartKind::Apple(i));
+            let grid = -SIDE_RAYS_GRID..=SIDE_RAYS_GRID;
+            let points: Vec<DVec3> = grid
+                .clone()
+                .flat_map(|a| grid.clone().map(move |b| (a, b)))
+                .map(|(a, b)| DVec2::new(a as f64, b as f64) / SIDE_RAYS_GRID as f64 * 0.8)
+                .filter(|d| d.length() <= 0.8 + 1e-9)
+                .map(|d| apple.position + (across * d.x + up * d.y) * apple.radius)
+                .collect();
+            let seen = points
+                .iter()
+                .filter(|p| {
+                    let origin = **p - axis * (p.dot(axis) - front);
+                    scene.cast(origin.as_vec3(), axis.as_vec3(), 0.0, 100.0).is_some_and(|hit| Some(hit.id as usize) == own)
+                })
+                .count();
+            seen as f64 / points.len() as f64
+        })
+        .collect()
+}
+
 /// The value of `sorted` (ascending, not empty) that `share` of its values lie before (nearest
 /// rank, rounding down).
 pub fn quantile(sorted: &[f64], share: f64) -> f64 {
@@ -95,6 +139,24 @@ mod tests {
 
     fn leaf(x: f64, y: f64, z: f64) -> LeafSpec {
         LeafSpec { center: DVec3::new(x, y, z), normal: DVec3::Y, size: 0.1 }
+    }
+
+    /// From the side, an apple behind a leaf is not seen, one in the open is wholly, and one
+    /// straight behind another is hidden by it.
+    #[test]
+    fn an_apple_is_seen_from_the_side_where_nothing_hangs_in_front() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let scene = crate::scene::load_scene(&root.join("scenes/paper_sim.ron"), &root.join("assets")).expect("the scene loads");
+        let apple = |x: f64, y: f64| AppleSpec { label: None, position: DVec3::new(x, y, 1.0), radius: 0.04 };
+        let geometry = SceneGeometry {
+            branches: Vec::new(),
+            leaves: vec![LeafSpec { center: DVec3::new(0.0, 0.4, 1.0), normal: DVec3::Y, size: 0.3 }],
+            apples: vec![apple(0.0, 0.5), apple(1.0, 0.5), apple(1.0, 0.6), apple(1.05, 0.6)],
+        };
+        let seen = seen_from_side(&scene.spec, &geometry, DVec3::new(0.0, 1.0, -0.3));
+        assert_eq!(&seen[..3], &[0.0, 1.0, 0.0], "{seen:?}");
+        // 5 cm beside the one in front, the fourth shows the part of its disc that sticks out.
+        assert!(seen[3] > 0.2 && seen[3] < 0.8, "{seen:?}");
     }
 
     #[test]
