@@ -235,6 +235,9 @@ enum Command {
         /// without it the scene's own tree).
         #[arg(long, value_name = "A..B", value_parser = parse_range)]
         tree_seeds: Option<std::ops::Range<u64>>,
+        /// Print one JSON object, a row per tree, instead of the table.
+        #[arg(long)]
+        json: bool,
     },
     /// Render one RGB-D frame from an arm's camera and write it with its detections.
     Sense {
@@ -486,7 +489,7 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
             println!("node {} {found} after {} views; written to {}", exported.node, exported.views, out.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Crop { scene, tree_seeds } => crop(&scene, tree_seeds),
+        Command::Crop { scene, tree_seeds, json } => crop(&scene, tree_seeds, json),
         Command::Sense { scene, arm, joints, noise, repeat, out } => {
             let role = match arm {
                 ArmChoice::Grasp => ArmRole::Grasp,
@@ -503,7 +506,7 @@ const CROP_VISIBLE_SHARE: f64 = 0.5;
 
 /// `pomona crop`: each tree's figures (from the truth at the start of a run: `audit`'s ground
 /// truth, `metrics::crop`'s canopy), then their medians and ranges.
-fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCode, Failure> {
+fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>, json: bool) -> Result<ExitCode, Failure> {
     use pomona::metrics::crop::{canopy, quantile};
     let base = load(path)?;
     let procedural = matches!(base.spec.tree, pomona::scene::TreeSpec::Procedural(_));
@@ -516,6 +519,7 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} trees, {elapsed} elapsed, about {eta} to go").expect("a valid template"));
     let (mut apples, mut in_reach, mut lai, mut lad, mut depths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut reach_total, mut visible, mut side, mut side_half, mut accessible) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    let mut rows = Vec::new();
     for seed in &seeds {
         let scene = match seed {
             Some(s) => Arc::new(base.with_tree_seed(*s)?),
@@ -535,6 +539,22 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
         in_reach.push(truth.iter().filter(|a| a.in_reach).count() as f64);
         lai.push(c.leaf_area_index());
         lad.push(c.leaf_area_density());
+        let reach: Vec<_> = truth.iter().filter(|a| a.in_reach).collect();
+        rows.push(serde_json::json!({
+            "tree_seed": seed,
+            "apples": truth.len(),
+            "in_reach": reach.len(),
+            "accessible": reach.iter().filter(|a| a.accessible).count(),
+            "seen_from_side": reach.iter().filter(|a| seen_from_side[a.index] > 0.0).count(),
+            "seen_from_side_half": reach.iter().filter(|a| seen_from_side[a.index] >= CROP_VISIBLE_SHARE).count(),
+            "start_view_half": reach.iter().filter(|a| a.visible_from_grasp_start >= CROP_VISIBLE_SHARE).count(),
+            "leaf_area_m2": c.leaf_area_m2,
+            "footprint_m2": c.footprint_m2,
+            "volume_m3": c.volume_m3,
+            "leaf_area_index": c.leaf_area_index(),
+            "leaf_area_density": c.leaf_area_density(),
+            "depths_behind_face_m": reach.iter().map(|a| c.apple_depths_m[a.index]).collect::<Vec<_>>(),
+        }));
         for a in truth.iter().filter(|a| a.in_reach) {
             reach_total += 1;
             visible += (a.visible_from_grasp_start >= CROP_VISIBLE_SHARE) as usize;
@@ -547,6 +567,10 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>) -> Result<ExitCod
     }
     bar.finish_and_clear();
     let kind = if procedural { "procedural" } else { "explicit" };
+    if json {
+        println!("{}", serde_json::json!({ "scene": path.display().to_string(), "kind": kind, "trees": rows }));
+        return Ok(ExitCode::SUCCESS);
+    }
     let spread = |v: &mut Vec<f64>, scale: f64, digits: usize| {
         v.sort_by(f64::total_cmp);
         if v.is_empty() {

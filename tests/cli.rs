@@ -171,9 +171,21 @@ fn crop_measures_trees_and_refuses_seeds_for_an_explicit_one() {
     let lab = pomona(&["crop", "scenes/lab.ron"]);
     let text = String::from_utf8_lossy(&lab.stdout);
     assert!(lab.status.success() && text.contains("| apples in G's reach per tree | 4 |") && text.contains("accessible (a hard-free approach with IK) | 100 % (4/4) |"), "{text}");
+    // The same trees as JSON, a row each, agreeing with the table's pooled share.
+    let json = pomona(&["crop", "scenes/orchard.ron", "--tree-seeds", "0..3", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).expect("one JSON object");
+    let trees = v["trees"].as_array().expect("a row per tree");
+    assert_eq!(trees.len(), 3);
+    let (reach, accessible): (u64, u64) = trees.iter().fold((0, 0), |(r, a), t| (r + t["in_reach"].as_u64().unwrap(), a + t["accessible"].as_u64().unwrap()));
+    assert!(text_of_share(&out.stdout, "accessible (a hard-free approach with IK)").ends_with(&format!("({accessible}/{reach}) |")));
     let refused = pomona(&["crop", "scenes/lab.ron", "--tree-seeds", "0..2"]);
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("scenes/lab.ron: --tree-seeds needs a procedural tree"));
+}
+
+/// The line of a `crop` table naming `figure`.
+fn text_of_share(stdout: &[u8], figure: &str) -> String {
+    String::from_utf8_lossy(stdout).lines().find(|l| l.contains(figure)).unwrap_or_default().to_owned()
 }
 
 #[test]
