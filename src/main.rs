@@ -500,14 +500,10 @@ fn execute(command: Command) -> Result<ExitCode, Failure> {
     }
 }
 
-/// An apple counts as half seen when at least this share of its disc is (from G's side of the
-/// row, or in G's start view).
-const CROP_VISIBLE_SHARE: f64 = 0.5;
-
-/// `pomona crop`: each tree's figures (from the truth at the start of a run: `audit`'s ground
-/// truth, `metrics::crop`'s canopy), then their medians and ranges.
+/// `pomona crop`: each tree's record (from the truth at the start of a run: `audit`'s ground
+/// truth, `metrics::crop`'s canopy and side view), then their medians and ranges.
 fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>, json: bool) -> Result<ExitCode, Failure> {
-    use pomona::metrics::crop::{canopy, quantile};
+    use pomona::metrics::crop::{AppleFacts, TreeCrop, canopy, quantile, seen_from_side};
     let base = load(path)?;
     let procedural = matches!(base.spec.tree, pomona::scene::TreeSpec::Procedural(_));
     let seeds: Vec<Option<u64>> = match (tree_seeds, procedural) {
@@ -515,11 +511,8 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>, json: bool) -> Re
         (Some(_), false) => return Err(Failure { message: format!("pomona crop: {}: --tree-seeds needs a procedural tree; this scene's tree is explicit (measure it without --tree-seeds)", path.display()), status: 2 }),
         (None, _) => vec![None],
     };
-    let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(seeds.len() as u64) } else { indicatif::ProgressBar::hidden() };
-    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} trees, {elapsed} elapsed, about {eta} to go").expect("a valid template"));
-    let (mut apples, mut in_reach, mut lai, mut lad, mut depths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut reach_total, mut visible, mut side, mut side_half, mut accessible) = (0usize, 0usize, 0usize, 0usize, 0usize);
-    let mut rows = Vec::new();
+    let bar = progress_bar(seeds.len(), "trees");
+    let mut trees = Vec::with_capacity(seeds.len());
     for seed in &seeds {
         let scene = match seed {
             Some(s) => Arc::new(base.with_tree_seed(*s)?),
@@ -527,74 +520,59 @@ fn crop(path: &Path, tree_seeds: Option<std::ops::Range<u64>>, json: bool) -> Re
         };
         let mut app = headless_app(scene.clone(), RunOptions::default());
         step_ticks(&mut app, 1);
-        let truth = app.world().resource::<pomona::audit::GroundTruth>().apples.clone();
+        let truth = &app.world().resource::<pomona::audit::GroundTruth>().apples;
         let g = scene.spec.arms.iter().find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm").base.position;
         let leaves = &scene.geometry.leaves;
-        let centre = leaves.iter().map(|l| l.center).sum::<glam::DVec3>() / leaves.len().max(1) as f64;
-        let Some(c) = canopy(&scene.geometry, centre - g) else {
+        let toward = leaves.iter().map(|l| l.center).sum::<glam::DVec3>() / leaves.len().max(1) as f64 - g;
+        let Some(c) = canopy(&scene.geometry, toward) else {
             return Err(Failure { message: format!("pomona crop: {}{}: the tree has too few leaves for a canopy", path.display(), seed.map_or(String::new(), |s| format!(", tree {s}"))), status: 1 });
         };
-        let seen_from_side = pomona::metrics::crop::seen_from_side(&scene.spec, &scene.geometry, centre - g);
-        apples.push(truth.len() as f64);
-        in_reach.push(truth.iter().filter(|a| a.in_reach).count() as f64);
-        lai.push(c.leaf_area_index());
-        lad.push(c.leaf_area_density());
-        let reach: Vec<_> = truth.iter().filter(|a| a.in_reach).collect();
-        rows.push(serde_json::json!({
-            "tree_seed": seed,
-            "apples": truth.len(),
-            "in_reach": reach.len(),
-            "accessible": reach.iter().filter(|a| a.accessible).count(),
-            "seen_from_side": reach.iter().filter(|a| seen_from_side[a.index] > 0.0).count(),
-            "seen_from_side_half": reach.iter().filter(|a| seen_from_side[a.index] >= CROP_VISIBLE_SHARE).count(),
-            "start_view_half": reach.iter().filter(|a| a.visible_from_grasp_start >= CROP_VISIBLE_SHARE).count(),
-            "leaf_area_m2": c.leaf_area_m2,
-            "footprint_m2": c.footprint_m2,
-            "volume_m3": c.volume_m3,
-            "leaf_area_index": c.leaf_area_index(),
-            "leaf_area_density": c.leaf_area_density(),
-            "depths_behind_face_m": reach.iter().map(|a| c.apple_depths_m[a.index]).collect::<Vec<_>>(),
-        }));
-        for a in truth.iter().filter(|a| a.in_reach) {
-            reach_total += 1;
-            visible += (a.visible_from_grasp_start >= CROP_VISIBLE_SHARE) as usize;
-            side += (seen_from_side[a.index] > 0.0) as usize;
-            side_half += (seen_from_side[a.index] >= CROP_VISIBLE_SHARE) as usize;
-            accessible += a.accessible as usize;
-            depths.push(c.apple_depths_m[a.index]);
-        }
+        let from_side = seen_from_side(&scene.spec, &scene.geometry, toward);
+        let facts: Vec<AppleFacts> = truth.iter().map(|a| AppleFacts { in_reach: a.in_reach, accessible: a.accessible, start_view: a.visible_from_grasp_start, from_side: from_side[a.index] }).collect();
+        trees.push(TreeCrop::new(*seed, &c, &facts));
         bar.inc(1);
     }
     bar.finish_and_clear();
     let kind = if procedural { "procedural" } else { "explicit" };
     if json {
-        println!("{}", serde_json::json!({ "scene": path.display().to_string(), "kind": kind, "trees": rows }));
+        println!("{}", serde_json::json!({ "scene": path.display().to_string(), "kind": kind, "trees": trees }));
         return Ok(ExitCode::SUCCESS);
     }
-    let spread = |v: &mut Vec<f64>, scale: f64, digits: usize| {
+    let spread = |per_tree: &dyn Fn(&TreeCrop) -> Vec<f64>, scale: f64, digits: usize| {
+        let mut v: Vec<f64> = trees.iter().flat_map(per_tree).collect();
         v.sort_by(f64::total_cmp);
         if v.is_empty() {
             return "—".to_owned();
         }
-        let (lo, mid, hi) = (v[0] * scale, quantile(v, 0.5) * scale, v[v.len() - 1] * scale);
+        let (lo, mid, hi) = (v[0] * scale, quantile(&v, 0.5) * scale, v[v.len() - 1] * scale);
         if v.len() == 1 { format!("{mid:.digits$}") } else { format!("{mid:.digits$} ({lo:.digits$}–{hi:.digits$})") }
     };
-    let share = |n: usize| if reach_total == 0 { "—".to_owned() } else { format!("{:.0} % ({n}/{reach_total})", 100.0 * n as f64 / reach_total as f64) };
-    let deep = depths.iter().filter(|&&d| d > 0.15).count();
+    let reach: usize = trees.iter().map(|t| t.in_reach).sum();
+    let share = |count: &dyn Fn(&TreeCrop) -> usize| {
+        let n: usize = trees.iter().map(count).sum();
+        if reach == 0 { "—".to_owned() } else { format!("{:.0} % ({n}/{reach})", 100.0 * n as f64 / reach as f64) }
+    };
     println!("{}: {} tree(s) of kind {kind}{}", path.display(), seeds.len(), tree_seeds_note(&seeds));
     println!("| figure | median (least–most over the trees) |");
     println!("|---|---|");
-    println!("| apples per tree | {} |", spread(&mut apples, 1.0, 0));
-    println!("| apples in G's reach per tree | {} |", spread(&mut in_reach, 1.0, 0));
-    println!("| depth behind the canopy face, apples in reach (cm) | {} |", spread(&mut depths, 100.0, 0));
-    println!("| apples in reach more than 15 cm behind the face | {} |", share(deep));
-    println!("| leaf area index (leaf area / canopy footprint) | {} |", spread(&mut lai, 1.0, 2));
-    println!("| leaf area density (m² / m³) | {} |", spread(&mut lad, 1.0, 2));
-    println!("| apples in reach seen from G's side of the row, some of the disc | {} |", share(side));
-    println!("| apples in reach seen from G's side of the row, half the disc or more | {} |", share(side_half));
-    println!("| apples in reach G's start view sees (half the disc or more) | {} |", share(visible));
-    println!("| apples in reach accessible (a hard-free approach with IK) | {} |", share(accessible));
+    println!("| apples per tree | {} |", spread(&|t| vec![t.apples as f64], 1.0, 0));
+    println!("| apples in G's reach per tree | {} |", spread(&|t| vec![t.in_reach as f64], 1.0, 0));
+    println!("| depth behind the canopy face, apples in reach (cm) | {} |", spread(&|t| t.depths_behind_face_m.clone(), 100.0, 0));
+    println!("| apples in reach more than 15 cm behind the face | {} |", share(&|t| t.depths_behind_face_m.iter().filter(|&&d| d > 0.15).count()));
+    println!("| leaf area index (leaf area / canopy footprint) | {} |", spread(&|t| vec![t.leaf_area_index], 1.0, 2));
+    println!("| leaf area density (m² / m³) | {} |", spread(&|t| vec![t.leaf_area_density], 1.0, 2));
+    println!("| apples in reach seen from G's side of the row, some of the disc | {} |", share(&|t| t.seen_from_side));
+    println!("| apples in reach seen from G's side of the row, half the disc or more | {} |", share(&|t| t.seen_from_side_half));
+    println!("| apples in reach G's start view sees (half the disc or more) | {} |", share(&|t| t.start_view_half));
+    println!("| apples in reach accessible (a hard-free approach with IK) | {} |", share(&|t| t.accessible));
     Ok(ExitCode::SUCCESS)
+}
+
+/// A progress bar of `len` `unit` on stderr with an ETA, hidden where stderr is no terminal.
+fn progress_bar(len: usize, unit: &str) -> indicatif::ProgressBar {
+    let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(len as u64) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(indicatif::ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, about {{eta}} to go")).expect("a valid template"));
+    bar
 }
 
 /// ", tree seeds A..B" for measured procedural trees.
@@ -613,8 +591,7 @@ fn bench(scenes: &[String], seeds: std::ops::Range<u64>, strategies: &[Strategy]
     let (manifest, list) = episodes(scenes, seeds, strategies, leaves, max_sim_time, shard).map_err(bench_failure)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let started = std::time::Instant::now();
-    let bar = if std::io::stderr().is_terminal() { indicatif::ProgressBar::new(list.len() as u64) } else { indicatif::ProgressBar::hidden() };
-    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} episodes, {elapsed} elapsed, about {eta} to go").expect("a valid template"));
+    let bar = progress_bar(list.len(), "episodes");
     let reports = run(&list, jobs, max_sim_time, |done, _| bar.set_position(done as u64));
     bar.finish();
     let rows: Vec<Row> = reports.iter().map(Row::from_report).collect();

@@ -61,6 +61,66 @@ pub fn canopy(geometry: &SceneGeometry, toward: DVec3) -> Option<Canopy> {
     Some(Canopy { leaf_area_m2, footprint_m2, volume_m3: footprint_m2 * (high - low), apple_depths_m })
 }
 
+/// An apple counts as half seen when at least this share of its disc is (from G's side of the
+/// row, or in G's start view).
+pub const HALF_SEEN: f64 = 0.5;
+
+/// What the truth at the start of a run says of one apple, as a crop count needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppleFacts {
+    pub in_reach: bool,
+    pub accessible: bool,
+    /// Share of its disc G's start camera sees.
+    pub start_view: f64,
+    /// Share of its disc seen from G's side of the row ([`seen_from_side`]).
+    pub from_side: f64,
+}
+
+/// One tree's crop: its canopy's figures and the counts of its apples in G's reach.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TreeCrop {
+    pub tree_seed: Option<u64>,
+    pub apples: usize,
+    pub in_reach: usize,
+    pub accessible: usize,
+    /// In reach and showing some of the disc from G's side of the row.
+    pub seen_from_side: usize,
+    /// In reach and showing half the disc or more from G's side of the row.
+    pub seen_from_side_half: usize,
+    /// In reach and half seen or more in G's start view.
+    pub start_view_half: usize,
+    pub leaf_area_m2: f64,
+    pub footprint_m2: f64,
+    pub volume_m3: f64,
+    pub leaf_area_index: f64,
+    pub leaf_area_density: f64,
+    /// Of the apples in reach, scene order.
+    pub depths_behind_face_m: Vec<f64>,
+}
+
+impl TreeCrop {
+    /// The tree's record from its canopy and its apples' facts (scene order).
+    pub fn new(tree_seed: Option<u64>, canopy: &Canopy, apples: &[AppleFacts]) -> Self {
+        let reach: Vec<(usize, &AppleFacts)> = apples.iter().enumerate().filter(|(_, a)| a.in_reach).collect();
+        let count = |f: &dyn Fn(&AppleFacts) -> bool| reach.iter().filter(|(_, a)| f(a)).count();
+        TreeCrop {
+            tree_seed,
+            apples: apples.len(),
+            in_reach: reach.len(),
+            accessible: count(&|a| a.accessible),
+            seen_from_side: count(&|a| a.from_side > 0.0),
+            seen_from_side_half: count(&|a| a.from_side >= HALF_SEEN),
+            start_view_half: count(&|a| a.start_view >= HALF_SEEN),
+            leaf_area_m2: canopy.leaf_area_m2,
+            footprint_m2: canopy.footprint_m2,
+            volume_m3: canopy.volume_m3,
+            leaf_area_index: canopy.leaf_area_index(),
+            leaf_area_density: canopy.leaf_area_density(),
+            depths_behind_face_m: reach.iter().map(|&(i, _)| canopy.apple_depths_m[i]).collect(),
+        }
+    }
+}
+
 /// Rays per apple in [`seen_from_side`]: across its disc, on a square grid 0.4 of its radius apart.
 const SIDE_RAYS_GRID: i32 = 2;
 
@@ -157,6 +217,18 @@ mod tests {
         assert_eq!(&seen[..3], &[0.0, 1.0, 0.0], "{seen:?}");
         // 5 cm beside the one in front, the fourth shows the part of its disc that sticks out.
         assert!(seen[3] > 0.2 && seen[3] < 0.8, "{seen:?}");
+    }
+
+    /// A tree's counts take only the apples in reach, and its depths theirs, in scene order.
+    #[test]
+    fn a_tree_counts_only_its_apples_in_reach() {
+        let canopy = Canopy { leaf_area_m2: 2.0, footprint_m2: 1.0, volume_m3: 4.0, apple_depths_m: vec![0.1, 0.2, 0.3] };
+        let facts = |in_reach, accessible, start_view, from_side| AppleFacts { in_reach, accessible, start_view, from_side };
+        let crop = TreeCrop::new(Some(7), &canopy, &[facts(true, true, 0.6, 0.3), facts(false, true, 1.0, 1.0), facts(true, false, 0.1, 0.0)]);
+        assert_eq!((crop.apples, crop.in_reach, crop.accessible), (3, 2, 1));
+        assert_eq!((crop.seen_from_side, crop.seen_from_side_half, crop.start_view_half), (1, 0, 1));
+        assert_eq!((crop.leaf_area_index, crop.leaf_area_density), (2.0, 0.5));
+        assert_eq!(crop.depths_behind_face_m, [0.1, 0.3]);
     }
 
     #[test]
