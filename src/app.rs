@@ -44,6 +44,7 @@ impl Plugin for SimPlugin {
             .insert_resource(SimRng { seed: settings.seed })
             .insert_resource(settings)
             .insert_resource(CurrentScene(self.scene.clone()))
+            .insert_resource(crate::world::platform::Platform::of_scene(&self.scene.spec))
             .init_resource::<SimClock>()
             .init_resource::<EpisodeStatus>()
             .init_resource::<Graph>()
@@ -426,5 +427,10 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         unmatched_nodes,
         accounting_breaches: world.resource::<crate::audit::AppleAccounting>().breaches,
         accounting_first_breaches: world.resource::<crate::audit::AppleAccounting>().first.clone(),
+        row: scene.spec.row.as_ref().map(|row| {
+            let platform = world.resource::<crate::world::platform::Platform>();
+            let picked_ticks: Vec<u64> = world.resource::<crate::world::Harvest>().picked.iter().map(|(_, t)| *t).filter(|t| *t <= status.end_tick).collect();
+            crate::metrics::row_report(row.trees, scene.spec.tree_spacing_m(), &platform.stops, &platform.arrivals, &platform.outcomes, &picked_ticks, status.end_tick, settings.timestep_s)
+        }),
     }
 }

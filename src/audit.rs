@@ -49,13 +49,14 @@ fn check_apple_accounting(
     harvest: Res<crate::world::Harvest>,
     apples: Query<(Entity, &Apple, &Transform, Has<Held>, Has<InBin>, Has<Fallen>, Has<Falling>, Has<InHand>, Option<&bevy_rapier3d::prelude::ImpulseJoint>)>,
     grippers: Query<&crate::robot::Gripper>,
+    platform: Res<crate::world::platform::Platform>,
     mut accounting: ResMut<AppleAccounting>,
 ) {
     let total = scene.0.geometry.apples.len();
     let mut breaches = Vec::new();
     let mut seen = vec![0u32; total];
     let held_by_grippers: Vec<Entity> = grippers.iter().filter_map(|g| g.holding.map(|h| h.0)).collect();
-    let bin = &scene.0.spec.bin;
+    let bin = &platform.bin(&scene.0.spec.bin);
     let listed = |list: &[(usize, u64)], i: usize| list.iter().filter(|(a, _)| *a == i).count();
     for (entity, apple, transform, held, in_bin, fallen, falling, in_hand, stem) in &apples {
         let i = apple.index;
@@ -314,6 +315,21 @@ pub struct AppleTruth {
     pub visible_from_grasp_start: f64,
 }
 
+/// Puts G's base where the platform `at_m` along the row would carry it (the ground truth
+/// asks what G reaches from each stop before the run starts), and returns it.
+fn grasp_base_at(world: &mut World, at_m: f64) -> glam::DAffine3 {
+    let scene = world.resource::<CurrentScene>().0.clone();
+    let mut arms = world.query::<&mut Arm>();
+    let mut g = arms.iter_mut(world).find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm");
+    let base = crate::world::platform::carried(at_m, &scene.spec.arms[g.index].world_from_base());
+    if g.world_from_base != base {
+        g.world_from_base = base;
+        g.update_poses();
+    }
+    crate::fsm::forget_arm_facts(world);
+    base
+}
+
 #[derive(Resource, Debug, Default)]
 pub struct GroundTruth {
     pub apples: Vec<AppleTruth>,
@@ -321,10 +337,9 @@ pub struct GroundTruth {
 
 fn compute_ground_truth(world: &mut World) {
     let scene = world.resource::<CurrentScene>().0.clone();
-    let (tcp, world_from_base) = {
+    let tcp = {
         let mut arms = world.query::<&Arm>();
-        let g = arms.iter(world).find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm");
-        (g.tcp.clone(), g.world_from_base)
+        arms.iter(world).find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm").tcp.clone()
     };
     let surfaces = surfaces(world);
     let apples: Vec<TrueApple> = scene
@@ -338,7 +353,20 @@ fn compute_ground_truth(world: &mut World) {
             hit_id: surfaces.hit_id(Surface::Part(PartKind::Apple(i))).expect("every apple is a surface"),
         })
         .collect();
-    let accessible = crate::fsm::accessible_apples(world);
+    // In a row an apple is in reach, and accessible, if it is so from any stop of the platform.
+    let stops = world.resource::<crate::world::platform::Platform>().stops.clone();
+    let mut accessible = vec![false; apples.len()];
+    let mut in_reach = vec![false; apples.len()];
+    for &stop in &stops {
+        let base = grasp_base_at(world, stop);
+        for (i, a) in scene.geometry.apples.iter().enumerate() {
+            in_reach[i] |= reachable_grasp(&tcp, &base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some();
+        }
+        for (i, yes) in crate::fsm::accessible_apples(world).into_iter().enumerate() {
+            accessible[i] |= yes;
+        }
+    }
+    grasp_base_at(world, stops[0]);
     let start = preview(world, ArmRole::Grasp);
     let visible = visible_fractions(&start.frame, &start.world_from_camera, &apples);
     let truth = scene
@@ -349,7 +377,7 @@ fn compute_ground_truth(world: &mut World) {
         .map(|(i, a)| AppleTruth {
             index: i,
             label: a.label.clone(),
-            in_reach: reachable_grasp(&tcp, &world_from_base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some(),
+            in_reach: in_reach[i],
             accessible: false,
             in_grasp_start_view: {
                 let c = start.world_from_camera.inverse().transform_point3(a.position).as_vec3();

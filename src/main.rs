@@ -553,6 +553,8 @@ fn crop(paths: &[PathBuf], tree_seeds: Option<std::ops::Range<u64>>, json: bool,
 /// `metrics::crop`'s canopy and side view) of one scene.
 fn measure_crop(path: &Path, base: Arc<LoadedScene>, tree_seeds: Option<std::ops::Range<u64>>) -> Result<SceneCrop, Failure> {
     use pomona::metrics::crop::{AppleFacts, TreeCrop, canopy, seen_from_side};
+    // A row is measured by its first tree: its trees are all of the one kind.
+    let base = Arc::new(base.first_tree()?);
     let params = match &base.spec.tree {
         pomona::scene::TreeSpec::Procedural(p) => Some(p.clone()),
         pomona::scene::TreeSpec::Explicit(_) => None,

@@ -221,6 +221,8 @@ pub enum GraspActivity {
     Grasp,
     /// To the bin the first time (before that way is a travelled edge), and letting go.
     Drop,
+    /// Into the pose it started the run in, and carried by the platform to a row's next stop.
+    Stow,
 }
 
 impl GraspActivity {
@@ -234,6 +236,7 @@ impl GraspActivity {
             GraspActivity::Reach => "reach",
             GraspActivity::Grasp => "grasp",
             GraspActivity::Drop => "drop",
+            GraspActivity::Stow => "stow",
         }
     }
 }
@@ -305,6 +308,9 @@ pub enum Event {
     Oracle { attempt: Attempt },
     /// An apple node got its outcome.
     Outcome { node: usize, outcome: crate::graph::NodeOutcome },
+    /// A row's platform set off for its stop `stop` (`arrived` false) or got there, `at_m`
+    /// metres along the row.
+    Platform { stop: usize, at_m: f64, arrived: bool },
 }
 
 /// The episode's events, in order.

@@ -228,3 +228,46 @@ fn every_apple_of_procedural_orchards_is_accounted_for() {
         assert_eq!(Some(c.wood_by_activity.values().sum::<u32>()), report.collisions, "{at}: {c:?}");
     }
 }
+
+#[test]
+fn a_row_is_harvested_stop_by_stop_with_the_graph_going_on_and_replays() {
+    let run = pomona::app::run_episode_logged(common::scene("scenes/row.ron"), grasp_only(), true, |_| {});
+    let report = &run.report;
+    let row = report.row.as_ref().expect("a row's report has its bays");
+    assert_eq!((row.trees, row.bays.len()), (3, 3));
+    assert!((row.row_m - 3.6).abs() < 1e-9);
+    assert_eq!(row.bays.iter().map(|b| b.at_m).collect::<Vec<_>>(), [0.0, 1.2, 2.4]);
+    assert_eq!(row.bays.iter().map(|b| b.apples_picked).sum::<usize>(), report.apples_picked.unwrap());
+    assert!(row.bays.iter().all(|b| b.outcome.is_some() && b.sim_time_s > 0.0), "{row:?}");
+    // The platform left each stop but the last and got to the next, at its speed (0.5 m/s).
+    let platform: Vec<(u64, usize, bool)> = run.events.iter().filter_map(|e| match e.event { pomona::sim::Event::Platform { stop, arrived, .. } => Some((e.tick, stop, arrived)), _ => None }).collect();
+    assert_eq!(platform.iter().map(|p| (p.1, p.2)).collect::<Vec<_>>(), [(1, false), (1, true), (2, false), (2, true)]);
+    // Stowing the arms takes a while; then 1.2 m at 0.5 m/s is 2.4 s, 144 ticks at 60 Hz.
+    let recording = run.recording.as_ref().expect("recorded");
+    let moving: Vec<u64> = recording.ticks.iter().filter(|t| t.platform_m.is_some()).map(|t| t.tick).collect();
+    for (departed, arrived) in [(platform[0].0, platform[1].0), (platform[2].0, platform[3].0)] {
+        let ticks = moving.iter().filter(|t| (departed..=arrived).contains(t)).count();
+        assert!((144..=145).contains(&ticks), "{ticks} ticks to drive 1.2 m");
+    }
+    assert_eq!(moving.len(), moving.iter().filter(|t| platform.iter().any(|p| !p.2 && p.0 <= **t) ).count());
+    // At each new stop G begins anew: a scan, after a drive.
+    let states: Vec<&str> = run.events.iter().filter_map(|e| match &e.event { pomona::sim::Event::State { to, .. } => Some(to.as_str()), _ => None }).collect();
+    assert_eq!(states.iter().filter(|s| **s == "DRIVE").count(), 2);
+    assert_eq!(states.iter().filter(|s| **s == "SIMPLESCAN").count(), 3);
+    // The graph goes on: apples G found before the first drive are nodes at the end too, and
+    // apples on the second and third trees were found from their stops.
+    let first_drive = platform[0].0;
+    assert!(moving[0] > first_drive, "the platform waits for the arms to stow");
+    let early: Vec<usize> = run.events.iter().filter(|e| e.tick < first_drive).filter_map(|e| match &e.event { pomona::sim::Event::Node { node, kind, .. } if kind.contains("apple") => Some(*node), _ => None }).collect();
+    assert!(!early.is_empty());
+    assert!(report.apples.iter().filter(|a| !a.nodes.is_empty()).any(|a| a.nodes.iter().any(|n| early.contains(n))));
+    let found_on = |tree: std::ops::Range<usize>| report.apples[tree].iter().filter(|a| !a.nodes.is_empty()).count();
+    assert!(found_on(50..100) > 0 && found_on(100..150) > 0, "{} {}", found_on(50..100), found_on(100..150));
+    // Every apple accounted for, the bin carried with its apples; no arm touched wood stowing
+    // or on the drive.
+    assert_eq!(report.accounting_breaches, 0, "{:?}", report.accounting_first_breaches);
+    assert_eq!(report.contacts.by_activity.get("stow"), None, "{:?}", report.contacts);
+    // The recording holds the platform's moves and reproduces the run.
+    assert_eq!(recording.ticks.iter().rev().find_map(|t| t.platform_m), Some(2.4));
+    assert_eq!(pomona::app::verify_recording(recording, "row.replay", &default_assets_dir()).unwrap(), None);
+}

@@ -18,7 +18,7 @@ fn every_shipped_scene_loads_and_validates() {
         }
     }
     names.sort();
-    assert_eq!(names, ["fruiting_wall.ron", "lab.ron", "orchard.ron", "paper_sim.ron", "tall_spindle.ron"]);
+    assert_eq!(names, ["fruiting_wall.ron", "lab.ron", "orchard.ron", "paper_sim.ron", "row.ron", "tall_spindle.ron"]);
 }
 
 #[test]
@@ -45,7 +45,7 @@ fn every_tree_kind_grows_and_bears_for_the_first_hundred_tree_seeds() {
 
 #[test]
 fn scenes_round_trip_through_ron() {
-    for rel in ["scenes/paper_sim.ron", "scenes/lab.ron", "scenes/orchard.ron", "scenes/fruiting_wall.ron", "scenes/tall_spindle.ron"] {
+    for rel in ["scenes/paper_sim.ron", "scenes/lab.ron", "scenes/orchard.ron", "scenes/fruiting_wall.ron", "scenes/tall_spindle.ron", "scenes/row.ron"] {
         let spec = common::scene(rel).spec.clone();
         let text = scene_to_ron(&spec);
         let back = parse_scene(&text, "round-trip").unwrap_or_else(|e| panic!("{rel}: {e}\n{text}"));
@@ -81,7 +81,7 @@ fn the_base_scene_of_the_malformed_cases_is_valid() {
 #[test]
 fn unknown_field() {
     let e = error_of("    arms: [", "    colour: 3,\n    arms: [");
-    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `motion`, `detection`, `planning`, or `hpirc` instead");
+    assert_eq!(e.to_string(), "bad.ron:2:5: Unexpected field named `colour` in `SceneSpec`, expected one of `name`, `simulation`, `arms`, `tree`, `apples`, `bin`, `motion`, `detection`, `planning`, `hpirc`, or `row` instead");
 }
 
 #[test]
@@ -169,6 +169,71 @@ fn a_trained_tree_too_short_and_rows_closer_than_the_canopy_is_deep() {
     assert_eq!(e.to_string(), "bad.ron:6:50: tree.height: a tall_spindle must stand at least 1 m tall (its laterals start at 0.5–0.6 m), got 0.8");
     let e = error_of(tree, "tree: Procedural(kind: fruiting_wall, crown_depth: 0.6, planting: (row_spacing_m: 0.5, tree_spacing_m: 1.0)),");
     assert!(e.to_string().contains("tree.planting.row_spacing_m: rows 0.5 m apart leave no alley between canopies 0.6 m deep"), "{e}");
+}
+
+#[test]
+fn a_row_grows_its_trees_along_the_row_each_from_seeds_of_its_own() {
+    let row = common::scene("scenes/row.ron");
+    let wall = common::scene("scenes/fruiting_wall.ron");
+    assert_eq!(row.spec.platform_stops(), [0.0, 1.2, 2.4]);
+    // Tree 0 is the single wall's tree; the others stand 1.2 m and 2.4 m along +X.
+    let n = wall.geometry.branches.len();
+    assert_eq!(row.geometry.branches[..n], wall.geometry.branches[..]);
+    assert_eq!(row.geometry.apples.len(), 150);
+    let trees = row.spec.row_trees();
+    assert_eq!(trees.len(), 3);
+    let bases: Vec<f64> = trees.iter().map(|(t, _)| match t {
+        pomona::scene::TreeSpec::Procedural(p) => p.base.x,
+        _ => panic!("a row's trees are procedural"),
+    }).collect();
+    assert_eq!(bases, [0.65, 0.65 + 1.2, 0.65 + 2.4]);
+    // Other seeds: the second tree is not the first one moved.
+    let first = &row.geometry.apples[..50];
+    let second = &row.geometry.apples[50..100];
+    assert!(first.iter().zip(second).any(|(a, b)| (b.position - a.position - glam::DVec3::X * 1.2).length() > 0.05));
+    // Each tree's apples hang over its own stretch of row.
+    for (i, chunk) in row.geometry.apples.chunks(50).enumerate() {
+        let mid = 0.65 + 1.2 * i as f64;
+        assert!(chunk.iter().all(|a| (a.position.x - mid).abs() < 0.75), "tree {i}'s apples stray from its stretch of row");
+    }
+}
+
+const ROW: &str = r#"(
+    arms: [
+        (role: Grasp, base: (position: (0.45, 0.0, 0.6), yaw: 1.5707963267948966), urdf: "urdf/ur5_gripper.urdf"),
+        (role: Search, base: (position: (1.65, 0.0, 0.6), yaw: 1.5707963267948966)),
+    ],
+    tree: Procedural(kind: fruiting_wall, base: (0.65, 0.75, 0.0), height: 3.0, crown_width: 1.2, crown_depth: 0.6, seed: 11),
+    apples: Procedural(count: 20, seed: 5),
+    row: (trees: 3),
+)
+"#;
+
+fn row_error(from: &str, to: &str) -> String {
+    assert!(ROW.contains(from), "{from:?} is not in the row scene");
+    match load_scene_str(&ROW.replacen(from, to, 1), "row.ron", &default_assets_dir()) {
+        Ok(_) => panic!("accepted a broken row: {to}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn a_bad_row_is_refused_with_its_place() {
+    load_scene_str(ROW, "row.ron", &default_assets_dir()).unwrap();
+    assert_eq!(
+        row_error("crown_width: 1.2,", "crown_width: 1.5,"),
+        "row.ron:8:18: row.trees: the row's trees overlap: they stand 1.2 m apart (tree.planting's tree_spacing_m) but each crown is 1.5 m wide along the row (tree.crown_width)"
+    );
+    assert_eq!(row_error("row: (trees: 3)", "row: (trees: 3, stops: [0.0, 1.2, 1.2])"), "row.ron:8:39: row.stops[2]: the stops go along the row one after another: 1.2 m is not past the stop before it, 1.2 m");
+    assert!(row_error("row: (trees: 3)", "row: (trees: 3, stops: [0.5, 1.2])").contains("row.stops[0]: the first stop is where the run starts, 0"));
+    let far = row_error("row: (trees: 3)", "row: (trees: 3, stops: [0.0, 1.2, 9.0])");
+    assert!(far.starts_with("row.ron:8:39: row.stops[2]: no apple lies within G's reach at the platform's stop 2 (9 m along the row)"), "{far}");
+    assert!(row_error("row: (trees: 3)", "row: (trees: 0)").contains("row.trees: must be between 1 and 20, got 0"));
+    assert!(row_error("row: (trees: 3)", "row: (trees: 3, drive_speed_m_s: 0.0)").contains("row.drive_speed_m_s: must be > 0"));
+    let explicit = row_error("apples: Procedural(count: 20, seed: 5),", "apples: Explicit([(position: (0.5, 0.6, 1.0), radius: 0.04)]),");
+    assert!(explicit.contains("row.trees: a row of more than one tree hangs each one's apples procedurally"), "{explicit}");
+    let unknown = row_error("row: (trees: 3)", "row: (trees: 3, bays: 2)");
+    assert!(unknown.starts_with("row.ron:8:") && unknown.contains("bays"), "{unknown}");
 }
 
 #[test]

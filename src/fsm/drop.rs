@@ -108,7 +108,7 @@ fn drop_apple(world: &mut World) {
 /// The first trip's move from `node` to over the bin, whose start is remembered so that the move
 /// is recorded as a travelled edge when it ends.
 fn to_bin_first(world: &mut World, node: petgraph::graph::NodeIndex) {
-    let home = world.resource::<CurrentScene>().0.spec.bin.home;
+    let home = world.resource::<crate::world::platform::Platform>().bin(&world.resource::<CurrentScene>().0.spec.bin).home;
     let g = arm(world, ArmRole::Grasp);
     let over_bin = look_pose(home, DVec3::NEG_Z);
     let base_from_world = g.world_from_base.inverse();

@@ -1,5 +1,6 @@
 //! INITIALIZE: G's start position becomes the first green node; both arms' scans are planned
 //! (with `--strategy oracle`, no scan: the oracle's first pass plans to every apple instead).
+//! A row's DRIVE begins each later stop the same way.
 
 use bevy::prelude::*;
 
@@ -14,6 +15,13 @@ pub(super) fn plugin(app: &mut App) {
 }
 
 fn initialize(world: &mut World) {
+    begin_at_stop(world);
+}
+
+/// G's position becomes a green node and the stop's work begins: the scans (or the oracle's
+/// pass). At a row's later stops G looks first, from where the drive left it, so that its
+/// first scan move is checked against that frame as every later one is against the last.
+pub(super) fn begin_at_stop(world: &mut World) {
     let (tcp, q) = {
         let g = arm(world, ArmRole::Grasp);
         (g.world_from_tcp.translation, g.q.clone())
@@ -28,6 +36,9 @@ fn initialize(world: &mut World) {
         return go(world, HarvestState::Continue);
     }
     let mut plan = ScanPlan::for_scene(world);
+    if world.resource::<crate::world::platform::Platform>().stop > 0 {
+        plan.grasp_looked(super::look::look(world, ArmRole::Grasp));
+    }
     // S looks before it moves: its first scan move is then checked against this frame.
     plan.search_looked(super::look::search_looks(world));
     world.insert_resource(plan);

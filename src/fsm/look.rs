@@ -43,7 +43,7 @@ pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: D
 /// frame is also kept in [`KeptFrames`].
 pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     let mut shot = capture(world, role, None);
-    let bin = world.resource::<CurrentScene>().0.spec.bin.clone();
+    let bin = world.resource::<crate::world::platform::Platform>().bin(&world.resource::<CurrentScene>().0.spec.bin);
     let tcp = arm(world, ArmRole::Grasp).world_from_tcp.translation;
     shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
     let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();

@@ -1,12 +1,14 @@
 //! The paper's finite state machine (Fig. 6) as a Bevy `State`, one file of systems per state:
 //! INITIALIZE → SIMPLESCAN → CONTINUE ⇄ PLAN → TOAPPLE → REACHGRAB → DROP → CONTINUE, and
-//! PLAN → EXTEND when C holds no red apple.
+//! PLAN → EXTEND when C holds no red apple. In a row, a stop's harvest ends in DRIVE, which
+//! carries both arms to the next stop and begins again there as INITIALIZE does.
 //!
 //! The state systems run in `SimSystems::Decide`. State transitions are applied at the end of
 //! every fixed tick (not once per rendered frame), so a run steps the same way headless and in the
 //! viewer.
 
 mod continue_state;
+mod drive;
 mod drop;
 mod extend;
 mod initialize;
@@ -33,7 +35,7 @@ use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::{last_frame, mask_own_geometry};
 pub use oracle::{OracleRun, accessible_apples};
-pub use search::{ProblemRecord, SearchArm, SearchState, ViewRecord};
+pub use search::{ProblemRecord, SearchArm, SearchState, ViewRecord, forget_arm_facts};
 
 /// G's per-state systems, in `Decide`. Each runs only in its own state, and the state changes
 /// only at the end of a tick, so no two of them run in one tick: their order cannot matter.
@@ -69,6 +71,7 @@ pub fn plugin(app: &mut App) {
             to_apple::plugin,
             reach_grab::plugin,
             drop::plugin,
+            drive::plugin,
             extend::plugin,
             search::plugin,
             oracle::plugin,
@@ -76,7 +79,7 @@ pub fn plugin(app: &mut App) {
         .add_systems(FixedUpdate, (account_tick, apply_state_transition).chain().in_set(SimSystems::Record));
 }
 
-/// The eight states of the paper's Fig. 6.
+/// The eight states of the paper's Fig. 6, and a row's DRIVE from stop to stop.
 #[derive(States, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum HarvestState {
     #[default]
@@ -88,10 +91,11 @@ pub enum HarvestState {
     ReachGrab,
     Drop,
     Extend,
+    Drive,
 }
 
 impl HarvestState {
-    pub const ALL: [HarvestState; 8] = [
+    pub const ALL: [HarvestState; 9] = [
         HarvestState::Initialize,
         HarvestState::SimpleScan,
         HarvestState::Continue,
@@ -100,6 +104,7 @@ impl HarvestState {
         HarvestState::ReachGrab,
         HarvestState::Drop,
         HarvestState::Extend,
+        HarvestState::Drive,
     ];
 
     pub fn name(self) -> &'static str {
@@ -112,6 +117,7 @@ impl HarvestState {
             HarvestState::ReachGrab => "REACHGRAB",
             HarvestState::Drop => "DROP",
             HarvestState::Extend => "EXTEND",
+            HarvestState::Drive => "DRIVE",
         }
     }
 }
@@ -193,12 +199,19 @@ fn tick(world: &World) -> u64 {
     world.resource::<SimClock>().tick
 }
 
-/// Ends the episode, once every dropped apple has come to rest (an apple counts as picked only
-/// in the bin, so the run waits for those still falling).
+/// Ends the harvest at this stop, once every dropped apple has come to rest (an apple counts
+/// as picked only in the bin, so the run waits for those still falling): on to the row's next
+/// stop, or, at the last, the episode's end with `outcome`.
 fn conclude(world: &mut World, outcome: crate::metrics::Outcome) {
     let falling = world.query_filtered::<(), With<crate::world::Falling>>().iter(world).count();
-    if falling == 0 {
-        let now = tick(world);
-        world.resource_mut::<crate::sim::EpisodeStatus>().finish(outcome, now);
+    if falling > 0 {
+        return;
     }
+    let now = tick(world);
+    let mut platform = world.resource_mut::<crate::world::platform::Platform>();
+    platform.outcomes.push(outcome);
+    if platform.next_stop().is_some() {
+        return go(world, HarvestState::Drive);
+    }
+    world.resource_mut::<crate::sim::EpisodeStatus>().finish(outcome, now);
 }

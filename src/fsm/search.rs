@@ -221,6 +221,23 @@ fn moving(world: &mut World, role: ArmRole) -> bool {
     *arm(world, role).status() == MoveStatus::Moving
 }
 
+/// What S knows of the arms' reach and hands goes: G's base moved (a row's ground truth asks
+/// from each stop before the run starts).
+pub fn forget_arm_facts(world: &mut World) {
+    world.resource_mut::<SearchArm>().facts = None;
+}
+
+/// A row's platform drives on: S drops what it was at and scans again with G at the next
+/// stop; what it knew of G's reach stays with the old one.
+pub(super) fn park_for_drive(world: &mut World) {
+    forget_arm_facts(world);
+    let mut s = world.resource_mut::<SearchArm>();
+    s.target = None;
+    s.moving = false;
+    s.found = None;
+    set(world, SearchState::Scan);
+}
+
 /// Picks the next apple to connect to C, if S is to connect any.
 fn watch(world: &mut World) {
     if !world.resource::<SimSettings>().strategy.runs_hpirc() {

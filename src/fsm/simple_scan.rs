@@ -83,6 +83,11 @@ impl ScanPlan {
         self.search.last_shot = Some(shot);
     }
 
+    /// G's frame from where it stands, against which its first scan move is checked.
+    pub(super) fn grasp_looked(&mut self, shot: crate::sensing::Capture) {
+        self.grasp.last_shot = Some(shot);
+    }
+
     fn arm_mut(&mut self, role: ArmRole) -> &mut ArmScan {
         match role {
             ArmRole::Grasp => &mut self.grasp,

@@ -456,6 +456,28 @@ impl HarvestGraph {
         record.outcome = Some(outcome);
     }
 
+    /// A row's platform carried G to another stop. Joints recorded at the old stop put G's
+    /// hand somewhere else now: the joints stored at green nodes go, and so do the arcs whose
+    /// evidence is joints (scan moves, travelled ways). The world-frame evidence stays: apples,
+    /// certified corridors and approaches, which G follows by solving IK anew. Apples given up
+    /// on as out of reach or without a clear approach, or by HPIRC, are to be tried again from
+    /// the new stop; picked, gone and missed apples stay done with.
+    pub fn platform_moved(&mut self) {
+        self.graph.retain_edges(|g, e| !matches!(g[e].kind, EdgeKind::Connectivity(Provenance::Scan | Provenance::Travelled { .. })));
+        for node in self.graph.node_weights_mut() {
+            if let NodeKind::Position { joints } = &mut node.kind {
+                *joints = None;
+            }
+            if let Some(record) = &mut node.apple
+                && matches!(record.outcome, Some(NodeOutcome::Unreachable { .. } | NodeOutcome::NoCertifiedApproach { .. } | NodeOutcome::HpircFailed { .. }))
+                && matches!(node.kind, NodeKind::Apple { .. })
+            {
+                record.outcome = None;
+                record.blocked = None;
+            }
+        }
+    }
+
     /// The approach from `from` to `apple` failed when G tried it: the visibility edge keeps no
     /// corridor, and the apple remembers why.
     pub fn revoke_approach(&mut self, from: NodeIndex, apple: NodeIndex, why: NodeOutcome) {
@@ -644,6 +666,31 @@ mod tests {
         let c = scan_node(&mut g, p(2.0, 0.0), Some(b));
         assert_eq!(g.connected_subgraph(c).into_iter().collect::<Vec<_>>(), vec![a, b, c]);
         assert_eq!(g.plan_to(a, c).unwrap().nodes, vec![a, b, c]);
+    }
+
+    #[test]
+    fn a_platform_move_keeps_world_evidence_and_drops_what_was_bound_to_the_old_joints() {
+        let mut g = HarvestGraph::default();
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let b = scan_node(&mut g, p(1.0, 0.0), Some(a));
+        let c = g.add_position(p(2.0, 0.0), Some(vec![3.0]));
+        g.connect_positions(b, c, Provenance::Certified { corridor: corridor().unwrap() });
+        let d = g.add_position(p(3.0, 0.0), Some(vec![4.0]));
+        g.connect_positions(c, d, Provenance::Travelled { joints: vec![vec![3.0], vec![4.0]] });
+        let picked = g.grasp_sees_apple(c, p(2.0, 1.0), 0.04, corridor());
+        g.finish_apple(picked, NodeOutcome::Released);
+        let given_up = g.grasp_sees_apple(b, p(1.0, 1.0), 0.04, corridor());
+        g.finish_apple(given_up, NodeOutcome::Unreachable { reason: "no IK".into() });
+        let missed = g.grasp_sees_apple(b, p(1.5, 1.0), 0.04, corridor());
+        g.finish_apple(missed, NodeOutcome::GraspMissed { attempts: 1 });
+        g.platform_moved();
+        assert!(g.edge(a, b).is_none() && g.edge(b, a).is_none(), "scan arcs are joint moves of the old stop");
+        assert!(g.edge(c, d).is_none(), "a travelled way is the old stop's joints");
+        assert!(g.edge(b, c).is_some() && g.edge(c, b).is_some(), "a certified corridor is in the world frame");
+        assert!(g.nodes().all(|(_, n)| !matches!(&n.kind, NodeKind::Position { joints: Some(_) })));
+        assert!(g.is_pending(given_up), "to be tried again from the new stop");
+        assert!(!g.is_pending(missed) && g.node(picked).apple.as_ref().unwrap().outcome == Some(NodeOutcome::Released));
+        assert_eq!(g.plan(b).unwrap().target(), given_up);
     }
 
     #[test]

@@ -106,6 +106,79 @@ pub struct RunReport {
     /// few, with their ticks, in `accounting_first_breaches`.
     pub accounting_breaches: u64,
     pub accounting_first_breaches: Vec<(u64, String)>,
+    /// A row's episode, stop by stop and as a whole (none without a row).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row: Option<RowReport>,
+}
+
+/// A row's harvest: per stop of the platform (a bay) and over the row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowReport {
+    pub trees: usize,
+    /// The row's length: its trees times their spacing, metres.
+    pub row_m: f64,
+    pub apples_picked: usize,
+    /// Apples picked per hour of simulated time, drives included.
+    pub picked_per_hour: f64,
+    /// Metres of row harvested per hour of simulated time (the stops reached).
+    pub metres_per_hour: f64,
+    pub bays: Vec<BayReport>,
+}
+
+/// One stop of the platform: from the tick it arrived (the run's start for the first) to the
+/// next arrival, or the end; the drive on to the next stop counts to this bay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BayReport {
+    pub stop: usize,
+    /// Where the platform stood, metres along the row.
+    pub at_m: f64,
+    /// The row this stop serves: up to the next stop, the tree spacing for the last, metres.
+    pub row_m: f64,
+    pub apples_picked: usize,
+    pub sim_time_s: f64,
+    pub picked_per_hour: f64,
+    /// How the harvest at the stop ended (none if the time ran out there).
+    pub outcome: Option<Outcome>,
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::*;
+
+    #[test]
+    fn bays_count_the_picks_between_arrivals_and_the_row_its_hours() {
+        // Stops 0 and 1.5 m; the second began at tick 600 (10 s at 60 Hz); the run ended at 1200.
+        let picked = [100, 599, 600, 1200];
+        let r = row_report(2, 1.5, &[0.0, 1.5], &[0, 600], &[Outcome::Harvested], &picked, 1200, 1.0 / 60.0);
+        assert_eq!(r.bays.iter().map(|b| b.apples_picked).collect::<Vec<_>>(), [2, 2]);
+        assert_eq!(r.bays[0].outcome, Some(Outcome::Harvested));
+        assert_eq!(r.bays[1].outcome, None, "the time ran out at the last stop");
+        assert!((r.bays[0].sim_time_s - 10.0).abs() < 1e-9 && (r.bays[0].picked_per_hour - 720.0).abs() < 1e-6);
+        assert_eq!((r.row_m, r.apples_picked), (3.0, 4));
+        assert!((r.picked_per_hour - 720.0).abs() < 1e-6 && (r.metres_per_hour - 540.0).abs() < 1e-6);
+    }
+}
+
+/// The stops reached as bays. `arrivals`: the tick each stop reached began; `picked_ticks`:
+/// when each picked apple came to rest in the bin; `end_tick`: the episode's end.
+pub fn row_report(trees: usize, spacing_m: f64, stops: &[f64], arrivals: &[u64], outcomes: &[Outcome], picked_ticks: &[u64], end_tick: u64, timestep_s: f64) -> RowReport {
+    let per_hour = |n: f64, s: f64| if s > 0.0 { n * 3600.0 / s } else { 0.0 };
+    let bays: Vec<BayReport> = arrivals
+        .iter()
+        .enumerate()
+        .map(|(i, &from)| {
+            let to = arrivals.get(i + 1).copied().unwrap_or(end_tick);
+            // An apple resting in the bin at the tick the next stop began was dropped at this one.
+            let apples_picked = picked_ticks.iter().filter(|&&t| t >= from && (t < to || (i + 1 == arrivals.len() && t <= to))).count();
+            let sim_time_s = to.saturating_sub(from) as f64 * timestep_s;
+            let row_m = stops.get(i + 1).map_or(spacing_m, |next| next - stops[i]);
+            BayReport { stop: i, at_m: stops[i], row_m, apples_picked, sim_time_s, picked_per_hour: per_hour(apples_picked as f64, sim_time_s), outcome: outcomes.get(i).copied() }
+        })
+        .collect();
+    let sim_time_s = end_tick as f64 * timestep_s;
+    let apples_picked = bays.iter().map(|b| b.apples_picked).sum::<usize>();
+    let metres: f64 = bays.iter().map(|b| b.row_m).sum();
+    RowReport { trees, row_m: trees as f64 * spacing_m, apples_picked, picked_per_hour: per_hour(apples_picked as f64, sim_time_s), metres_per_hour: per_hour(metres, sim_time_s), bays }
 }
 
 /// Leaves the arms' links pushed aside ([`scene::foliage`](crate::scene::foliage)).
@@ -321,6 +394,13 @@ impl fmt::Display for RunReport {
         writeln!(f, "contacts  {} of S ({s_wood} with wood)", self.search_contacts.total)?;
         if let (Some((tick, first)), n) = (self.accounting_first_breaches.first(), self.accounting_breaches) {
             writeln!(f, "ACCOUNTING {n} breaches of the apple accounting; the first, at tick {tick}: {first}")?;
+        }
+        if let Some(row) = &self.row {
+            writeln!(f, "row       {} trees, {:.1} m: {} picked, {:.0} an hour, {:.0} m of row an hour", row.trees, row.row_m, row.apples_picked, row.picked_per_hour, row.metres_per_hour)?;
+            for b in &row.bays {
+                let outcome = b.outcome.map_or("time ran out", |o| o.name());
+                writeln!(f, "  bay {}   at {:.2} m ({:.2} m of row): {} picked in {:.1} s, {:.0} an hour, {}", b.stop, b.at_m, b.row_m, b.apples_picked, b.sim_time_s, b.picked_per_hour, outcome)?;
+            }
         }
         writeln!(f, "time      {:.2} s simulated in {} ticks, {:.2} s wall", self.sim_time_s, self.ticks, self.wall_time_s)?;
         write!(f, "outcome   {}", self.outcome.name())

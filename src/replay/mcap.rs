@@ -179,10 +179,11 @@ impl<'a> Playback<'a> {
         if self.swung_statics.is_none() {
             let parts = world_parts(&self.scene.spec, &self.scene.geometry);
             let swung = parts.iter().filter_map(|p| match p.kind {
-                PartKind::Leaf(i) if self.swings.contains_key(&i) => Some((i, self.leaf_now(p).pose)),
+                PartKind::Leaf(i) if self.swings.contains_key(&i) => Some((p.kind, self.leaf_now(p).pose)),
                 _ => None,
             });
-            self.swung_statics = Some(crate::sensing::surfaces::with_leaves_at(&self.statics, &parts, swung.collect::<Vec<_>>()));
+            let moved: Vec<_> = swung.chain(crate::scene::layout::carried_parts(&parts, self.arms.offset)).collect();
+            self.swung_statics = Some(crate::sensing::surfaces::with_parts_at(&self.statics, &parts, moved));
         }
         let statics = self.swung_statics.clone().expect("set above");
         let surfaces = assemble(statics, self.apples.clone(), self.arms.links(&self.q));
@@ -222,6 +223,10 @@ impl<'a> Playback<'a> {
             self.moved_leaves.insert(l.leaf);
             self.swung_statics = None;
         }
+        if let Some(at) = tick.platform_m {
+            self.arms.offset = DVec3::X * at;
+            self.swung_statics = None;
+        }
         self.q = self.arms.q_of(tick)?;
         Ok(tick.bodies.iter().map(|b| b.apple).collect())
     }
@@ -247,6 +252,8 @@ fn stamp(tick: u64, dt: f64) -> Value {
 struct ArmPoser<'a> {
     scene: &'a LoadedScene,
     cameras: Vec<ArmKinematics>,
+    /// How far a row's platform has carried the arms from where the scene puts them.
+    offset: DVec3,
 }
 
 impl<'a> ArmPoser<'a> {
@@ -258,7 +265,12 @@ impl<'a> ArmPoser<'a> {
         }
         // Scene validation checked that each camera link exists.
         let cameras = scene.spec.arms.iter().zip(&scene.robots).map(|(spec, model)| ArmKinematics::new(model, &spec.camera.link).expect("validated camera link")).collect();
-        Ok(Self { scene, cameras })
+        Ok(Self { scene, cameras, offset: DVec3::ZERO })
+    }
+
+    /// An arm's base frame in the world, where the platform has carried it.
+    fn base(&self, spec: &crate::scene::ArmSpec) -> DAffine3 {
+        DAffine3::from_translation(self.offset) * spec.world_from_base()
     }
 
     /// Each arm's joints (in the order of the scene's arms) after `tick`.
@@ -283,7 +295,7 @@ impl<'a> ArmPoser<'a> {
     fn links(&self, q: &[Vec<f64>]) -> Vec<LinkPose> {
         let mut out = Vec::new();
         for ((spec, model), q) in self.scene.spec.arms.iter().zip(&self.scene.robots).zip(q) {
-            let base = spec.world_from_base();
+            let base = self.base(spec);
             for (i, pose) in link_poses(model, q).into_iter().enumerate() {
                 out.push((spec.role, i, base * pose, model.links[i].collisions.clone()));
             }
@@ -295,7 +307,7 @@ impl<'a> ArmPoser<'a> {
     fn camera(&self, role: ArmRole, q: &[f64]) -> (&crate::scene::CameraSpec, DAffine3) {
         let index = self.scene.spec.arms.iter().position(|a| a.role == role).expect("checked in new");
         let spec = &self.scene.spec.arms[index];
-        (&spec.camera, spec.world_from_base() * self.cameras[index].chain.forward(q) * spec.camera.mount())
+        (&spec.camera, self.base(spec) * self.cameras[index].chain.forward(q) * spec.camera.mount())
     }
 }
 
@@ -356,7 +368,7 @@ fn transforms<'p>(tick: u64, dt: f64, arms: &ArmPoser, q: &[Vec<f64>], apples: i
     // Only the frames: the links' poses, not their shapes (`ArmPoser::links` is for rendering).
     let mut list = Vec::new();
     for ((spec, model), q) in arms.scene.spec.arms.iter().zip(&arms.scene.robots).zip(q) {
-        let base = spec.world_from_base();
+        let base = arms.base(spec);
         list.extend(link_poses(model, q).into_iter().zip(&model.links).map(|(pose, link)| t(format!("{}/{}", spec.role.name(), link.name), base * pose)));
     }
     for role in [ArmRole::Grasp, ArmRole::Search] {

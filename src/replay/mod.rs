@@ -77,6 +77,10 @@ pub struct TickRecord {
     /// Leaves whose swing changed (none in recordings made before leaves yielded).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub leaves: Vec<LeafRecord>,
+    /// Where a row's platform was after the tick, metres along the row, in the ticks it moved
+    /// (none in recordings without a row: their platform stays at 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub platform_m: Option<f64>,
     /// The tick's events, as `run --events` writes them.
     pub events: Vec<serde_json::Value>,
     /// A digest of the simulation state after the tick: both arms, every apple's pose, the
@@ -288,6 +292,7 @@ mod tests {
                 arms: vec![ArmRecord { role: "grasp".into(), q: vec![0.1 * tick as f64; 6], holding: None }],
                 bodies: vec![BodyRecord { apple: 2, translation: [tick as f32, 0.0, 1.0], rotation: [0.0, 0.0, 0.0, 1.0] }],
                 leaves: vec![],
+                platform_m: None,
                 events: if tick == 2 { vec![serde_json::json!({"event": "pick", "apple": 2})] } else { vec![] },
                 checksum: tick * 7,
             })

@@ -24,11 +24,13 @@ pub struct Recorder {
     events_seen: usize,
     /// A digest of every event so far (measured times left out), part of each tick's checksum.
     events_digest: u64,
+    /// Where the platform was last recorded, metres along the row.
+    platform_m: f64,
 }
 
 impl Recorder {
     pub fn new(header: Header) -> Self {
-        Recorder { header, ticks: Vec::new(), last_pose: HashMap::new(), events_seen: 0, events_digest: FNV_START }
+        Recorder { header, ticks: Vec::new(), last_pose: HashMap::new(), events_seen: 0, events_digest: FNV_START, platform_m: 0.0 }
     }
 
     pub fn recording(&self) -> Recording {
@@ -42,6 +44,7 @@ pub fn record_tick(
     clock: Res<SimClock>,
     log: Res<EventLog>,
     swings: Option<Res<LeafSwings>>,
+    platform: Res<crate::world::platform::Platform>,
     arms: Query<(&Arm, Option<&Gripper>)>,
     apples: Query<(&Apple, &Transform)>,
 ) {
@@ -86,11 +89,17 @@ pub fn record_tick(
             leaves.push(LeafRecord { leaf, swing: swing.as_quat().to_array() });
         }
     }
+    // Only a row's platform moves: a recording without one keeps its checksums.
+    let platform_m = (platform.at_m != recorder.platform_m).then_some(platform.at_m);
+    if let Some(at) = platform_m {
+        recorder.platform_m = at;
+        hash = fnv1a(hash, &at.to_bits().to_le_bytes());
+    }
     let events: Vec<serde_json::Value> = log.0[recorder.events_seen..].iter().map(|e| serde_json::to_value(e).expect("events serialise")).collect();
     recorder.events_seen = log.0.len();
     for e in &events {
         recorder.events_digest = fnv1a(recorder.events_digest, super::comparable(e).to_string().as_bytes());
     }
     hash = fnv1a(hash, &recorder.events_digest.to_le_bytes());
-    recorder.ticks.push(TickRecord { tick: clock.tick, arms: arm_records, bodies, leaves, events, checksum: hash });
+    recorder.ticks.push(TickRecord { tick: clock.tick, arms: arm_records, bodies, leaves, platform_m, events, checksum: hash });
 }

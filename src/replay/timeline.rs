@@ -60,6 +60,13 @@ impl GraphView {
                     return true;
                 }
             }
+            // A row's platform set off: the arcs bound to the old stop's joints go
+            // (`HarvestGraph::platform_moved`).
+            Some("platform") if field("arrived").and_then(Value::as_bool) == Some(false) => {
+                let before = self.edges.len();
+                self.edges.retain(|_, (kind, provenance)| !(kind == "connectivity" && (provenance == "scan" || provenance == "travelled")));
+                return self.edges.len() != before;
+            }
             Some("outcome") => {
                 let outcome = event.pointer("/outcome/outcome").and_then(Value::as_str);
                 if let (Some(n), Some("released" | "gone")) = (field("node").and_then(Value::as_u64), outcome)
@@ -92,6 +99,8 @@ pub struct Moment {
     pub picked: usize,
     /// The leaves swung aside then: their turn about the petiole (x, y, z, w), by scene index.
     pub leaves: Swings,
+    /// Where a row's platform was then, metres along the row.
+    pub platform_m: f64,
 }
 
 /// Leaves swung aside: their turn about the petiole (x, y, z, w), by scene index.
@@ -112,6 +121,8 @@ pub struct Timeline {
     state_names: Vec<String>,
     /// Every push of a branch, in order: (tick index, (branch, turn)).
     turns: Vec<(usize, (usize, [f32; 4]))>,
+    /// Every move of the platform, in order: (tick index, metres along the row).
+    platform: Vec<(usize, f64)>,
 }
 
 impl Timeline {
@@ -127,7 +138,9 @@ impl Timeline {
         let (mut g, mut s, mut picked) = (0u16, 0u16, 0u16);
         let mut states = Vec::with_capacity(recording.ticks.len());
         let mut turns = Vec::new();
+        let mut platform = Vec::new();
         for (k, tick) in recording.ticks.iter().enumerate() {
+            platform.extend(tick.platform_m.map(|at| (k, at)));
             turns.extend(tick.branch_turns().into_iter().map(|t| (k, t)));
             if k % KEYFRAME_TICKS == 0 {
                 keyframes.push(Keyframe { apples: apples.clone(), graph: graph.clone(), leaves: leaves.clone() });
@@ -143,7 +156,7 @@ impl Timeline {
             }
             states.push((g, s, picked));
         }
-        Self { recording, keyframes, states, state_names: names, turns }
+        Self { recording, keyframes, states, state_names: names, turns, platform }
     }
 
     /// Ticks recorded.
@@ -182,6 +195,7 @@ impl Timeline {
             search_state: self.state_names[s as usize].clone(),
             picked: picked as usize,
             leaves,
+            platform_m: self.platform[..self.platform.partition_point(|(i, _)| *i <= k)].last().map_or(0.0, |p| p.1),
         })
     }
 
@@ -262,7 +276,7 @@ mod tests {
                     290 => vec![LeafRecord { leaf: 3, swing: [0.0, 0.0, 0.0, 1.0] }],
                     _ => vec![],
                 };
-                TickRecord { tick: t, arms: vec![], bodies, leaves, events, checksum: 0 }
+                TickRecord { tick: t, arms: vec![], bodies, leaves, platform_m: None, events, checksum: 0 }
             })
             .collect();
         Recording { header, ticks }

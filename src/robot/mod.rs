@@ -7,4 +7,4 @@ mod plugin;
 
 pub use gripper::{GRASP_TOLERANCE_M, Gripper, GripperCommand, GripperEvent};
 pub use plugin::{Arm, ArmContact, ArmContacts, ArmLink, Touched, affine_to_transform, start_joints};
-pub(crate) use plugin::plugin;
+pub(crate) use plugin::{plugin, step_arm_motion};

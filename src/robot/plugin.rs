@@ -225,7 +225,7 @@ fn scan_start(spec: &crate::scene::ArmSpec, camera: &ArmKinematics, world_from_b
 
 impl Arm {
     /// Recomputes the TCP and camera world poses from `q`.
-    fn update_poses(&mut self) {
+    pub(crate) fn update_poses(&mut self) {
         self.world_from_tcp = self.world_from_base * self.tcp.chain.forward(&self.q);
         self.world_from_camera = self.world_from_base * self.base_from_camera(&self.q);
     }
@@ -278,7 +278,7 @@ impl Arm {
     }
 }
 
-fn step_arm_motion(settings: Res<SimSettings>, mut arms: Query<&mut Arm>) {
+pub(crate) fn step_arm_motion(settings: Res<SimSettings>, mut arms: Query<&mut Arm>) {
     for arm in &mut arms {
         // Only a moving arm is touched, so `Changed<Arm>` means "moved this tick".
         if arm.motion.is_moving() {

@@ -188,6 +188,9 @@ fn edited(spec: &mut SceneSpec, edit: &Edit) -> Result<(), EditError> {
             }
         }
         Edit::Bake => {
+            if spec.row.as_ref().is_some_and(|r| r.trees > 1) {
+                return refuse("a row's trees grow from the one procedural tree: baked, they would all be one explicit tree");
+            }
             let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|e| EditError::NotApplicable(format!("{e:?}")))?;
             spec.tree = TreeSpec::Explicit(super::spec::ExplicitTree { branches: geometry.branches, leaves: geometry.leaves });
             spec.apples = ApplesSpec::Explicit(geometry.apples);

@@ -146,6 +146,17 @@ pub fn world_parts(spec: &SceneSpec, geometry: &SceneGeometry) -> Vec<Part> {
     parts
 }
 
+/// What rides on a row's platform with the arms: their pedestals and the bin's walls.
+pub fn rides_platform(kind: PartKind) -> bool {
+    matches!(kind, PartKind::Pedestal(_) | PartKind::BinWall(_))
+}
+
+/// The parts the platform carries, where it has carried them: `offset` from where the scene
+/// puts them.
+pub fn carried_parts(parts: &[Part], offset: DVec3) -> impl Iterator<Item = (PartKind, Pose)> + '_ {
+    parts.iter().filter(move |p| offset != DVec3::ZERO && rides_platform(p.kind)).map(move |p| (p.kind, Pose { translation: p.pose.translation + offset, rotation: p.pose.rotation }))
+}
+
 /// The bin's floor and four walls.
 fn bin_walls(bin: &BinSpec) -> Vec<(Primitive, Pose)> {
     let he = bin.half_extents;

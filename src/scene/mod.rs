@@ -89,6 +89,19 @@ impl LoadedScene {
 }
 
 impl LoadedScene {
+    /// The scene's first tree alone: a row without its other trees and platform (`pomona crop`
+    /// measures a tree at a time; a row's trees are all of its one kind).
+    pub fn first_tree(&self) -> Result<LoadedScene, SceneError> {
+        if self.spec.row.is_none() {
+            return Ok(self.clone());
+        }
+        let mut spec = self.spec.clone();
+        spec.row = None;
+        let file = self.path.display().to_string();
+        let (geometry, robots) = validate::validate(&spec, &self.assets_dir).map_err(|issue| SceneError::Invalid { file, pos: None, field: path_to_string(&issue.path), message: issue.message })?;
+        Ok(LoadedScene { path: self.path.clone(), spec, geometry, assets_dir: self.assets_dir.clone(), robots })
+    }
+
     /// The scene with its free-space check's leaf rule replaced (`--leaves`): it travels with
     /// the scene, so recordings and bench rows carry it.
     pub fn with_leaves(&self, leaves: LeafRule) -> LoadedScene {

@@ -30,6 +30,76 @@ pub struct SceneSpec {
     pub planning: PlanningSpec,
     #[serde(default)]
     pub hpirc: HpircSpec,
+    /// A row of trees and the platform that carries both arms and the bin along it (README,
+    /// "A row"). Absent: one tree, and the arms stand where the scene puts them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row: Option<RowSpec>,
+}
+
+/// A row: copies of the scene's procedural tree along world +X, and the platform's stops.
+/// The platform carries both arms' bases, their pedestals and the bin; at offset 0 they stand
+/// where `arms` and `bin` put them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowSpec {
+    /// Trees in the row: the scene's `tree` first, each next one the planting's
+    /// `tree_spacing_m` further along +X, grown (with its apples) from seeds of its own.
+    pub trees: usize,
+    /// Where the platform stops, metres along +X; G scans and picks at each in turn, and the
+    /// run starts at the first (default: one stop per tree, 0, s, 2s, … for spacing s).
+    #[serde(default)]
+    pub stops: Vec<f64>,
+    /// The platform's speed between stops, m/s (default 0.5, a walking pace).
+    #[serde(default = "default_drive_speed")]
+    pub drive_speed_m_s: f64,
+}
+
+fn default_drive_speed() -> f64 {
+    0.5
+}
+
+impl SceneSpec {
+    /// The platform's stops, metres along +X: the row's, or its default; a scene without a row
+    /// has the one stop 0.
+    pub fn platform_stops(&self) -> Vec<f64> {
+        let Some(row) = &self.row else { return vec![0.0] };
+        if !row.stops.is_empty() {
+            return row.stops.clone();
+        }
+        let spacing = self.tree_spacing_m();
+        (0..row.trees.max(1)).map(|i| i as f64 * spacing).collect()
+    }
+
+    /// The distance between trees along the row, metres: the procedural tree's planting (an
+    /// explicit tree's row holds one tree, so it has none: 0).
+    pub fn tree_spacing_m(&self) -> f64 {
+        match &self.tree {
+            TreeSpec::Procedural(p) => p.planting().tree_spacing_m,
+            TreeSpec::Explicit(_) => 0.0,
+        }
+    }
+
+    /// The trees of the row (the scene's one tree without a row): each one's spec and apples,
+    /// shifted along the row and with seeds of its own (the first keeps the scene's).
+    pub fn row_trees(&self) -> Vec<(TreeSpec, ApplesSpec)> {
+        let count = self.row.as_ref().map_or(1, |r| r.trees.max(1));
+        let spacing = self.tree_spacing_m();
+        (0..count)
+            .map(|i| {
+                let (mut tree, mut apples) = (self.tree.clone(), self.apples.clone());
+                if i > 0 {
+                    if let TreeSpec::Procedural(p) = &mut tree {
+                        p.base.x += i as f64 * spacing;
+                        p.seed = crate::rng::derive_seed(p.seed, &format!("row.tree.{i}"));
+                    }
+                    if let ApplesSpec::Procedural(a) = &mut apples {
+                        a.seed = crate::rng::derive_seed(a.seed, &format!("row.apples.{i}"));
+                    }
+                }
+                (tree, apples)
+            })
+            .collect()
+    }
 }
 
 /// How far short of an apple's surface the pre-grasp point is, metres: where G's straight final

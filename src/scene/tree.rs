@@ -19,7 +19,7 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::spec::{AppleSpec, ApplesSpec, BranchSpec, ExplicitTree, LeafSpec, ProceduralApples, TreeKind, TreeParams, TreeSpec};
+use super::spec::{AppleSpec, ApplesSpec, BranchSpec, ExplicitTree, LeafSpec, ProceduralApples, SceneSpec, TreeKind, TreeParams, TreeSpec};
 
 /// The most apples, branches and leaves a scene may hold (a generated tree is checked too).
 pub const MAX_APPLES: usize = 500;
@@ -66,6 +66,25 @@ impl SceneGeometry {
             ApplesSpec::Procedural(params) => hang_apples(&tree.branches, params).map_err(GeometryError::Apples)?,
         };
         Ok(Self { branches: tree.branches, leaves: tree.leaves, apples })
+    }
+
+    /// The geometry of a whole scene: its one tree, or every tree of its row, one after
+    /// another in the lists (tree 0's parts first), and at most the limits in all.
+    pub fn of_scene(spec: &SceneSpec) -> Result<Self, GeometryError> {
+        let mut all = SceneGeometry { branches: Vec::new(), leaves: Vec::new(), apples: Vec::new() };
+        for (tree, apples) in spec.row_trees() {
+            let one = Self::build(&tree, &apples)?;
+            all.branches.extend(one.branches);
+            all.leaves.extend(one.leaves);
+            all.apples.extend(one.apples);
+        }
+        if all.leaves.len() > MAX_LEAVES {
+            return Err(GeometryError::Tree(format!("the row would grow more than {MAX_LEAVES} leaves: fewer trees, or lower leaf_density")));
+        }
+        if all.apples.len() > MAX_APPLES {
+            return Err(GeometryError::Apples(format!("the row would hang more than {MAX_APPLES} apples: fewer trees, or fewer apples per tree")));
+        }
+        Ok(all)
     }
 }
 

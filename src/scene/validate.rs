@@ -91,14 +91,79 @@ pub fn validate(spec: &SceneSpec, assets_dir: &Path) -> Result<(SceneGeometry, V
     check_detection(&spec.detection)?;
     check_planning(spec, &robots)?;
     check_hpirc(&spec.hpirc)?;
-    let geometry = SceneGeometry::build(&spec.tree, &spec.apples).map_err(|e| match e {
+    if let Some(row) = &spec.row {
+        check_row(spec, row)?;
+    }
+    let geometry = SceneGeometry::of_scene(spec).map_err(|e| match e {
         GeometryError::Tree(m) => issue(&[Field("tree")], m),
         GeometryError::Apples(m) => issue(&[Field("apples")], m),
     })?;
     if let ApplesSpec::Explicit(_) = spec.apples {
         check_apples_clear(&geometry)?;
     }
+    if spec.row.is_some() {
+        check_stops_reach(spec, &geometry, &robots)?;
+    }
     Ok((geometry, robots))
+}
+
+/// Trees a row may hold: a long bay's worth, as many as the leaf and apple limits allow.
+pub const MAX_ROW_TREES: usize = 20;
+
+fn check_row(spec: &SceneSpec, row: &RowSpec) -> Check {
+    let p = |f| [Field("row"), Field(f)];
+    if row.trees == 0 || row.trees > MAX_ROW_TREES {
+        return Err(issue(&p("trees"), format!("must be between 1 and {MAX_ROW_TREES}, got {}", row.trees)));
+    }
+    if row.trees > 1 {
+        let TreeSpec::Procedural(tree) = &spec.tree else {
+            return Err(issue(&p("trees"), "a row of more than one tree grows each from the scene's procedural tree: this scene's tree is explicit"));
+        };
+        if let ApplesSpec::Explicit(_) = spec.apples {
+            return Err(issue(&p("trees"), "a row of more than one tree hangs each one's apples procedurally: this scene's apples are explicit"));
+        }
+        let spacing = tree.planting().tree_spacing_m;
+        if spacing < tree.crown_width - 1e-9 {
+            return Err(issue(
+                &p("trees"),
+                format!("the row's trees overlap: they stand {spacing} m apart (tree.planting's tree_spacing_m) but each crown is {} m wide along the row (tree.crown_width)", tree.crown_width),
+            ));
+        }
+    }
+    positive_at_most(&p("drive_speed_m_s"), row.drive_speed_m_s, 5.0, " m/s")?;
+    at_most(&p("stops"), "stops", row.stops.len(), 50)?;
+    for (i, &stop) in row.stops.iter().enumerate() {
+        let at = [Field("row"), Field("stops"), Index(i)];
+        within(&at, stop, -WORLD_EXTENT_M, WORLD_EXTENT_M, " m")?;
+        if i == 0 && stop != 0.0 {
+            return Err(issue(&at, format!("the first stop is where the run starts, 0: where the scene puts the arms and the bin (move those to start elsewhere), got {stop}")));
+        }
+        if i > 0 && stop <= row.stops[i - 1] {
+            return Err(issue(&at, format!("the stops go along the row one after another: {stop} m is not past the stop before it, {} m", row.stops[i - 1])));
+        }
+    }
+    Ok(())
+}
+
+/// Every stop of the platform has an apple within G's reach there (the shell its chain's
+/// tip sweeps round the shoulder): a stop with none would only cost the drive.
+fn check_stops_reach(spec: &SceneSpec, geometry: &SceneGeometry, robots: &[RobotModel]) -> Check {
+    let g = spec.arms.iter().position(|a| a.role == ArmRole::Grasp).expect("checked: one Grasp arm");
+    let (arm, model) = (&spec.arms[g], &robots[g]);
+    let chain = crate::robot::kinematics::Chain::new(model, arm.tcp_link(model)).map_err(|e| issue(&[Field("arms"), Index(g), Field("tcp_link")], e.to_string()))?;
+    let stops = spec.platform_stops();
+    let at = |i: usize| if spec.row.as_ref().is_some_and(|r| !r.stops.is_empty()) { vec![Field("row"), Field("stops"), Index(i)] } else { vec![Field("row"), Field("trees")] };
+    let at_zero = crate::planning::hpirc::GraspShell::of_chain(&chain, &arm.world_from_base());
+    for (i, &stop) in stops.iter().enumerate() {
+        let shell = crate::planning::hpirc::GraspShell { center: at_zero.center + DVec3::X * stop, ..at_zero };
+        if !geometry.apples.iter().any(|a| shell.contains(a.position)) {
+            return Err(issue(
+                &at(i),
+                format!("no apple lies within G's reach at the platform's stop {i} ({stop} m along the row): G's shoulder would stand at ({:.2}, {:.2}, {:.2}), {:.2}–{:.2} m from every apple it could pick", shell.center.x, shell.center.y, shell.center.z, shell.r_min, shell.r_max),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn check_simulation(sim: &SimulationSpec) -> Check {

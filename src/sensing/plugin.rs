@@ -11,7 +11,7 @@ use super::camera::{DepthRange, Frame};
 use super::classify::{PixelClass, classify, readings};
 use super::detect::{Detection, detect};
 use super::nearest::NearestDepth;
-use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, with_leaves_at, render_camera, static_layer};
+use super::surfaces::{ApplePose, LinkPose, Surfaces, SurfaceLayer, assemble, bent_static_layer, noise_seed, with_parts_at, render_camera, static_layer};
 use crate::sim::{CurrentScene, SimRng};
 use crate::robot::{Arm, ArmLink};
 use crate::scene::layout::{PartKind, Pose};
@@ -29,7 +29,7 @@ pub fn plugin(app: &mut App) {
 struct StaticSurfaces {
     layer: Arc<SurfaceLayer>,
     turns: u64,
-    swung: Option<(u64, Arc<SurfaceLayer>)>,
+    swung: Option<((u64, u64), Arc<SurfaceLayer>)>,
 }
 
 /// Frames rendered so far by each arm's camera: numbers each frame's noise draw.
@@ -65,13 +65,18 @@ pub fn surfaces(world: &mut World) -> Surfaces {
     assemble(static_layer, apples, links)
 }
 
-/// The static layer with the leaves the arms swung where they are now: refitted from the layer
-/// at rest once per change of the swings, not rebuilt.
+/// The static layer with the leaves the arms swung, and what the platform carries, where they
+/// are now: refitted from the layer at rest once per change of the swings or move of the
+/// platform, not rebuilt.
 fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
-    let Some(swings) = world.get_resource::<crate::world::foliage::LeafSwings>() else { return world.resource::<StaticSurfaces>().layer.clone() };
-    let cached = &world.resource::<StaticSurfaces>().swung;
-    if let Some((version, layer)) = cached
-        && *version == swings.version
+    let swings = world.get_resource::<crate::world::foliage::LeafSwings>();
+    let offset = world.get_resource::<crate::world::platform::Platform>().map_or(glam::DVec3::ZERO, |p| p.offset());
+    if swings.is_none() && offset == glam::DVec3::ZERO {
+        return world.resource::<StaticSurfaces>().layer.clone();
+    }
+    let version = (swings.map_or(0, |s| s.version), offset.x.to_bits());
+    if let Some((cached, layer)) = &world.resource::<StaticSurfaces>().swung
+        && *cached == version
     {
         return layer.clone();
     }
@@ -79,8 +84,9 @@ fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
     let tree = world.resource::<crate::world::hand::TreeBends>();
     let scene = world.resource::<CurrentScene>().0.clone();
     let parts = crate::scene::layout::world_parts(&scene.spec, &scene.geometry);
-    let version = swings.version;
-    let layer = with_leaves_at(&world.resource::<StaticSurfaces>().layer, &parts, swings.foliage.swung().filter_map(|i| Some((i, swings.pose(tree, i)?))));
+    let swung: Vec<(PartKind, crate::scene::layout::Pose)> = swings.map(|s| s.foliage.swung().filter_map(|i| Some((PartKind::Leaf(i), s.pose(tree, i)?))).collect()).unwrap_or_default();
+    let moved = swung.into_iter().chain(crate::scene::layout::carried_parts(&parts, offset));
+    let layer = with_parts_at(&world.resource::<StaticSurfaces>().layer, &parts, moved);
     world.resource_mut::<StaticSurfaces>().swung = Some((version, layer.clone()));
     if let Some(mut split) = world.get_resource_mut::<crate::sim::TimeSplit>() {
         split.leaves_s += started.elapsed().as_secs_f64();

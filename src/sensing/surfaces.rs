@@ -118,13 +118,14 @@ pub fn static_layer(spec: &SceneSpec, geometry: &SceneGeometry) -> Arc<SurfaceLa
     static_layer_of(world_parts(spec, geometry))
 }
 
-/// `layer` with the swung leaves where they are now: each leaf `moved` names, of `parts`, at
-/// its pose; refitted, not rebuilt (the simulation's cameras and the export's share this).
-pub fn with_leaves_at(layer: &Arc<SurfaceLayer>, parts: &[crate::scene::layout::Part], moved: impl IntoIterator<Item = (usize, Pose)>) -> Arc<SurfaceLayer> {
+/// `layer` with the parts that moved where they are now (swung leaves, what the platform
+/// carries): each part `moved` names, of `parts`, at its pose; refitted, not rebuilt (the
+/// simulation's cameras and the export's share this).
+pub fn with_parts_at(layer: &Arc<SurfaceLayer>, parts: &[crate::scene::layout::Part], moved: impl IntoIterator<Item = (PartKind, Pose)>) -> Arc<SurfaceLayer> {
     let moved: Vec<(Surface, Shape)> = moved
         .into_iter()
-        .filter_map(|(leaf, pose)| {
-            let part = parts.iter().find(|p| p.kind == PartKind::Leaf(leaf))?;
+        .filter_map(|(kind, pose)| {
+            let part = parts.iter().find(|p| p.kind == kind)?;
             Some((Surface::Part(part.kind), primitive_shape(part.primitive, &pose)))
         })
         .collect();

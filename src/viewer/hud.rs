@@ -26,12 +26,17 @@ fn update_hud(
     states: (Res<State<crate::fsm::HarvestState>>, Res<State<crate::fsm::SearchState>>),
     graph: Res<crate::sim::Graph>,
     harvest: Res<crate::world::Harvest>,
+    platform: Option<Res<crate::world::platform::Platform>>,
 ) -> Result {
     let scene = &scene.0;
     let name = if scene.spec.name.is_empty() { scene.path.display().to_string() } else { scene.spec.name.clone() };
     let outcome = status.outcome.map_or("running", |o| o.name());
+    let row = match (&scene.spec.row, platform) {
+        (Some(_), Some(p)) => format!(" | bay {} of {}, platform at {:.2} m", p.stop + 1, p.stops.len(), p.at_m),
+        _ => String::new(),
+    };
     let line = format!(
-        "{name}\n{} apples | strategy {} | seed {}\nt = {:.2} s (tick {}) | G {} | S {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom | 1/2 G's/S's camera, R reset",
+        "{name}\n{} apples | strategy {} | seed {}{row}\nt = {:.2} s (tick {}) | G {} | S {} | {outcome}\ngraph: {} red, {} blue apple nodes | {} picked\nleft-drag orbit | right-drag pan | wheel zoom | 1/2 G's/S's camera, R reset",
         scene.geometry.apples.len(),
         settings.strategy.name(),
         settings.seed,

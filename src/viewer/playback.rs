@@ -137,8 +137,9 @@ fn show(
     mut player: ResMut<Player>,
     mut shown: ResMut<Shown>,
     mut arms: Query<&mut Arm>,
-    mut parts: Query<(&WorldPart, &mut Transform)>,
+    mut parts: Query<(&WorldPart, &mut Transform, Option<&crate::world::platform::OnPlatform>)>,
     scene: Res<crate::sim::CurrentScene>,
+    platform: Option<ResMut<crate::world::platform::Platform>>,
     mut tree: ResMut<crate::world::hand::TreeBends>,
     swings: Res<crate::world::foliage::LeafSwings>,
     mut turns_shown: Local<usize>,
@@ -155,22 +156,37 @@ fn show(
         for (_, (branch, turn)) in turns {
             tree.bends.turn(&scene.0.geometry, *branch, glam::DQuat::from_array(turn.map(f64::from)));
         }
-        for (part, mut transform) in &mut parts {
+        for (part, mut transform, _) in &mut parts {
             if let Some(pose) = tree.pose_now(part.kind) {
                 *transform = crate::world::pose_to_transform(pose);
             }
         }
         *turns_shown = turns.len();
     }
+    if let Some(mut platform) = platform {
+        // For the HUD: the stop the platform is at, or last left.
+        platform.stop = platform.stops.iter().rposition(|s| *s <= moment.platform_m + 1e-9).unwrap_or(0);
+        platform.at_m = moment.platform_m;
+    }
     for mut arm in &mut arms {
+        let carried = crate::world::platform::carried(moment.platform_m, &scene.0.spec.arms[arm.index].world_from_base());
+        if arm.world_from_base != carried {
+            arm.world_from_base = carried;
+            arm.update_poses();
+        }
         if let Some(record) = moment.arms.iter().find(|r| r.role == arm.role.name()) {
             // A recording's joints are ones the arm had; `place_arm_links` is not running, so the
             // link transforms are written below.
             let _ = arm.set_joints(&record.q);
         }
     }
-    for (part, mut transform) in &mut parts {
+    for (part, mut transform, on) in &mut parts {
         match part.kind {
+            PartKind::Pedestal(_) | PartKind::BinWall(_) => {
+                if let Some(on) = on {
+                    transform.translation = on.rest + Vec3::X * moment.platform_m as f32;
+                }
+            }
             PartKind::Apple(i) => {
                 if let Some((t, r)) = moment.apples.get(i) {
                     transform.translation = Vec3::from(*t);

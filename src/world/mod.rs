@@ -15,9 +15,10 @@ use crate::scene::Material;
 
 pub mod foliage;
 pub mod hand;
+pub mod platform;
 
 pub(crate) fn plugin(app: &mut App) {
-    app.add_plugins((hand::plugin, foliage::plugin))
+    app.add_plugins((hand::plugin, foliage::plugin, platform::plugin))
         .init_resource::<Harvest>()
         .add_systems(Startup, spawn_world.in_set(crate::sim::SpawnSystems::World))
         .add_systems(FixedUpdate, settle_falling_apples.in_set(SimSystems::Settle));
@@ -68,9 +69,10 @@ fn settle_falling_apples(
     clock: Res<SimClock>,
     mut harvest: ResMut<Harvest>,
     mut log: ResMut<EventLog>,
+    platform: Res<platform::Platform>,
     mut falling: Query<(Entity, &Apple, &Transform, &Velocity, &mut Falling, Has<hand::ByHand>)>,
 ) {
-    let bin = &scene.0.spec.bin;
+    let bin = &platform.bin(&scene.0.spec.bin);
     let (center, half) = (bin.position.as_vec3(), bin.half_extents.as_vec3());
     let mut settled: Vec<(usize, Entity, bool)> = Vec::new();
     for (entity, apple, transform, velocity, mut state, by_hand) in &mut falling {
@@ -174,8 +176,12 @@ fn spawn_world(world: &mut World) {
             pose_to_transform(pose),
         );
         match kind {
-            PartKind::Ground | PartKind::BinWall(_) | PartKind::Pedestal(_) => {
+            PartKind::Ground => {
                 spawn_body(world, (Name::new(format!("{kind:?}")), RigidBody::Fixed, common));
+            }
+            PartKind::BinWall(_) | PartKind::Pedestal(_) => {
+                let on = platform::OnPlatform { rest: pose.translation.as_vec3() };
+                spawn_body(world, (Name::new(format!("{kind:?}")), RigidBody::Fixed, on, common));
             }
             PartKind::Branch(_) => {
                 spawn_body(world, (common, ChildOf(tree)));
