@@ -119,9 +119,9 @@ fn two_runs_with_the_same_seed_report_the_same() {
 #[test]
 fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
     // At the lab's own seed G certifies all four apples itself; with leaves as walls (the
-    // paper's check), at seed 7 HPIRC joins D from S's images; paper_sim's B G reaches itself
-    // (README, "HPIRC").
-    for (path, seed, leaves, joined) in [("scenes/lab.ron", None, LeafRule::Soft, 0), ("scenes/lab.ron", Some(7), LeafRule::Walls, 1), ("scenes/paper_sim.ron", None, LeafRule::Soft, 0)] {
+    // paper's check), at seed 7 HPIRC joins D from S's images; paper_sim's B, which G's scan
+    // never sees, HPIRC joins through S as in the paper (README, "HPIRC").
+    for (path, seed, leaves, joined) in [("scenes/lab.ron", None, LeafRule::Soft, 0), ("scenes/lab.ron", Some(7), LeafRule::Walls, 1), ("scenes/paper_sim.ron", None, LeafRule::Soft, 1)] {
         let report = run_episode(Arc::new(common::scene(path).with_leaves(leaves)), RunOptions { seed, ..Default::default() }, |_| {});
         assert_eq!(report.strategy, "hpirc");
         assert!(report.apples.iter().all(|a| a.picked), "{path}: {:?}", report.apples);
@@ -136,6 +136,18 @@ fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
         let planning = report.planning_time_ms.as_ref().expect("HPIRC reports its planning time");
         assert_eq!(planning.per_attempt.len() as u32, report.hpirc_attempts.unwrap(), "{path}");
     }
+}
+
+#[test]
+fn in_the_paper_scene_g_alone_picks_a_and_b_stays_blue_as_in_the_papers_fig_9() {
+    let report = run_episode(common::scene("scenes/paper_sim.ron"), grasp_only(), |_| {});
+    let fate = |label: &str| report.apples.iter().find(|a| a.label.as_deref() == Some(label)).unwrap().clone();
+    assert!(fate("A").picked, "{:?}", fate("A"));
+    let b = fate("B");
+    assert_eq!(b.outcome, Fate::NotAttempted, "{b:?}");
+    assert!(b.reason.contains("seen only by S"), "{b:?}");
+    assert_eq!((report.apples_detected_red, report.apples_red_in_c), (Some(1), 1), "G's scan sees A alone");
+    assert_eq!(report.collisions, Some(0), "{:?}", report.contacts);
 }
 
 #[test]

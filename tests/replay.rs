@@ -106,7 +106,7 @@ fn several_ticks_per_frame_give_the_ticks_of_one_per_frame() {
         app.world().resource::<Recorder>().recording().ticks
     };
     let (one, four) = (run(1), run(4));
-    // paper_sim runs about 90 simulated seconds to pick A and B: the whole episode was compared.
+    // paper_sim runs about 130 simulated seconds to pick A and B: the whole episode was compared.
     assert!(one.len() > 3000, "the whole episode: {} ticks", one.len());
     assert_eq!(pomona::replay::first_divergence(&one, &four), None);
 }

@@ -93,7 +93,8 @@ pub struct Row {
     pub contacts_other_arm: u32,
     pub search_contacts: u32,
     pub search_contacts_wood: u32,
-    /// G's wood contacts by what G was doing (the edge kind it travelled, or reach, grasp, drop).
+    /// G's wood contacts by what G was doing (the edge kind it travelled, or reach, grasp, drop,
+    /// stow).
     pub wood_scan: u32,
     pub wood_vantage: u32,
     pub wood_travelled: u32,
@@ -102,6 +103,9 @@ pub struct Row {
     pub wood_grasp: u32,
     pub wood_drop: u32,
     pub wood_idle: u32,
+    /// Stowing for a row's drive, and carried on it.
+    #[serde(default)]
+    pub wood_stow: u32,
     pub sim_time_s: f64,
     pub ticks: u64,
     /// The time split: simulated seconds of scanning, and of everything after.
@@ -173,6 +177,7 @@ impl Row {
             wood_grasp: wood("grasp"),
             wood_drop: wood("drop"),
             wood_idle: wood("idle"),
+            wood_stow: wood("stow"),
             sim_time_s: r.sim_time_s,
             ticks: r.ticks,
             scan_time_s: scan,
