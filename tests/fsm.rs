@@ -152,12 +152,13 @@ fn in_the_paper_scene_g_alone_picks_a_and_b_stays_blue_as_in_the_papers_fig_9() 
 
 #[test]
 fn hpirc_g_frames_joins_an_apple_whose_grasp_g_saw_free_and_says_so_in_its_certificate() {
-    // Orchard trees 2 and 7 (each at its own seed, as the bench runs them): HPIRC's grasp into
-    // the apple certified in S's image (with its witnesses for what that image hides) joins one
-    // apple in all; with G's kept frames as further evidence for the grasp it joins three, and G
-    // picks more, without touching wood. Two trees, not one: on most trees the two tie.
+    // Orchard trees 2 and 4 (each at its own seed, as the bench runs them): HPIRC's grasp into
+    // the apple certified in S's image (with its witnesses for what that image hides) joins
+    // none; with G's kept frames as further evidence for the grasp it joins three, and G picks
+    // them, without touching wood. Of the calibrated natural trees 0..8 (session 37), 2, 4 and 6
+    // show it; on tree 1 hpirc joins more, on the others the two tie.
     let (mut plain_joined, mut g_joined, mut plain_picked, mut g_picked) = (0, 0, 0, 0);
-    for tree in [2, 7] {
+    for tree in [2, 4] {
         let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(tree).unwrap());
         let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(tree), strategy: Some(strategy), ..Default::default() }, false, |_| {});
         let vouched_by_g = |run: &pomona::app::EpisodeRun| {

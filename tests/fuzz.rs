@@ -143,9 +143,11 @@ fn mutated_scenes_run_or_are_refused_cleanly() {
     }
     // The two inputs that once failed: a tree 1e308 m tall (allocated until memory ran out) and
     // a leaf of size 1e20 (a panic inside parry).
-    let tall = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/orchard.ron")).unwrap().replace("height: 1.9,", "height: 1e308,");
+    let orchard = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/orchard.ron")).unwrap();
+    let tall = orchard.replace("height: 2.1,", "height: 1e308,");
     let lab = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lab.ron")).unwrap();
     let huge_leaf = lab.replacen("size: 0.09)", "size: 99999999999999999999)", 1);
+    assert!(tall != orchard && huge_leaf != lab, "the scenes changed: the cases no longer mutate them");
     for (name, text, says) in [("tall.ron", tall, "tree.height: must be at most 10 m, got 1e308"), ("leaf.ron", huge_leaf, "tree.leaves[0].size: must be at most 0.5 m, got 1e20")] {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();

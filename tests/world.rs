@@ -100,7 +100,9 @@ fn orchard_hides_a_good_share_of_apples_from_g() {
         truth.len(),
         in_view.len()
     );
-    assert!(truth.len() >= 20 && in_reach >= truth.len() / 3, "{in_reach} of {} in reach", truth.len());
+    // The calibrated natural tree stands higher and deeper than one arm reaches (over trees
+    // 0..100 a median 11 of its 40 apples are in G's reach): a quarter at least.
+    assert!(truth.len() >= 20 && in_reach >= truth.len() / 4, "{in_reach} of {} in reach", truth.len());
     assert!(in_view.len() >= 6, "only {} apples in G's start view", in_view.len());
     assert!(mostly * 10 >= in_view.len() * 3, "only {mostly} of {} apples in view are mostly occluded", in_view.len());
 }

@@ -477,8 +477,8 @@ pub struct TreeParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TreeKind {
-    /// A free-standing, open-centre tree: trunk, scaffolds, recursive branches; apples hang
-    /// from any thinner branch (the paper's "natural, unstructured" orchard).
+    /// A free-standing, open-centre tree: trunk, scaffolds, recursive branches, fruit on spurs
+    /// along its thinner wood (the paper's "natural, unstructured" orchard).
     #[default]
     Natural,
     /// A two-dimensional fruiting wall: a leader with horizontal laterals along the row,

@@ -134,6 +134,21 @@ pub fn grow_trained(params: &TreeParams) -> GrownTree {
     GrownTree { tree: t.tree, spurs: t.spurs }
 }
 
+/// The natural kind's wood that bears spurs: branches this thin or thinner, two- and three-year
+/// wood and the scaffolds' outer parts (the trunk and the scaffolds' bases bear none).
+const NATURAL_SPUR_WOOD_RADIUS_M: f64 = 0.03;
+
+/// Fruiting spurs, with their rosettes and bourse shoots, along a grown natural tree's thinner
+/// wood. They draw on a stream of their own, so that the wood and the twigs' leaves grown
+/// before stay exactly as they were.
+pub(super) fn bear_spurs(params: &TreeParams, tree: ExplicitTree) -> GrownTree {
+    let rng = ChaCha8Rng::seed_from_u64(crate::rng::derive_seed(params.seed, "tree.spurs"));
+    let mut t = Trainer { params, rng, hedge: Hedge::of(params), tree, spurs: Vec::new() };
+    let wood: Vec<(DVec3, DVec3, f64)> = t.tree.branches.iter().filter(|b| b.radius <= NATURAL_SPUR_WOOD_RADIUS_M).map(|b| (b.a, b.b, b.radius)).collect();
+    t.spurs_along(&wood, 1.0);
+    GrownTree { tree: t.tree, spurs: t.spurs }
+}
+
 struct Trainer<'a> {
     params: &'a TreeParams,
     rng: ChaCha8Rng,

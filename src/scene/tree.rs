@@ -10,10 +10,12 @@
 //! trained fruiting wall: a branch whose wood would cross one of the four vertical faces of the
 //! `crown_width` × `crown_depth` box is headed back to it (its children grow from the cut), and
 //! leaves whose centre is beyond a face are trimmed, so no wood stands in the alley where the
-//! arms work. Leaves cluster along the last two levels. Apples hang on short stems below
-//! random points of the thinner branches, never intersecting wood or each other.
-//! Everything is drawn from one ChaCha8 stream seeded by the tree's own seed, so the same parameters
-//! give the same tree bit for bit.
+//! arms work. Leaves cluster along the last two levels. Then its wood up to 3 cm thick bears
+//! fruiting spurs with their rosettes, as the trained kinds' laterals do (`training::bear_spurs`,
+//! from a stream of its own), and procedural apples hang in clusters from the spurs; on an
+//! explicit tree, which has no spurs, they hang on short stems below random points of the
+//! thinner branches. Apples never intersect wood or each other. Everything is drawn from ChaCha8
+//! streams seeded by the tree's own seed, so the same parameters give the same tree bit for bit.
 
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -200,7 +202,7 @@ struct Grower<'a> {
 /// Grows a tree of its kind from its parameters (see the module doc for the method).
 pub fn generate_tree(params: &TreeParams) -> GrownTree {
     match params.kind {
-        TreeKind::Natural => GrownTree { tree: grow_natural(params), spurs: Vec::new() },
+        TreeKind::Natural => super::training::bear_spurs(params, grow_natural(params)),
         TreeKind::FruitingWall | TreeKind::TallSpindle => super::training::grow_trained(params),
     }
 }
@@ -447,7 +449,11 @@ mod tests {
         assert_eq!(generate_tree(&p), generate_tree(&p));
         let other = generate_tree(&TreeParams { seed: 2, ..p.clone() });
         assert_ne!(generate_tree(&p), other);
-        assert!(generate_tree(&p).spurs.is_empty(), "the natural kind hangs apples on any thin branch");
+        // The natural kind bears spurs on its thinner wood, its fruit's, as the trained kinds do.
+        let grown = generate_tree(&p);
+        assert!(!grown.spurs.is_empty());
+        let bare = GrownTree { tree: grow_natural(&p), spurs: Vec::new() };
+        assert_eq!(grown.tree.branches[..bare.tree.branches.len()], bare.tree.branches[..], "the spurs come after the wood, from a stream of their own");
     }
 
     #[test]
