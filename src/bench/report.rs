@@ -1,7 +1,7 @@
 //! `report.md`: the summary as tables, the plots, and the cycle times beside published robots'.
 //! Pure: no Bevy.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
 use super::manifest::Manifest;
@@ -51,6 +51,39 @@ fn spread(s: &Spread, digits: usize) -> String {
         (Some(m), Some(p)) => format!("{m:.digits$} / {p:.digits$}"),
         _ => "—".to_owned(),
     }
+}
+
+/// The results per tree kind: every scene of a procedural kind (a row of fruiting walls beside
+/// the single wall) pooled, per strategy and leaf rule; explicit trees are each their own and
+/// stay out. Only where some kind has more than one scene, or there are several kinds:
+/// otherwise it repeats the table above.
+fn kinds_table(md: &mut String, summaries: &[Summary]) {
+    let mut kinds: BTreeMap<(&str, String), Vec<&Summary>> = BTreeMap::new();
+    for s in summaries.iter().filter(|s| !s.tree_kind.is_empty() && s.tree_kind != "explicit") {
+        kinds.entry((s.tree_kind.as_str(), s.label())).or_default().push(s);
+    }
+    let scenes_per_kind = |kind: &str| summaries.iter().filter(|s| s.tree_kind == kind).map(|s| &s.scene).collect::<BTreeSet<_>>().len();
+    let distinct: BTreeSet<&str> = kinds.keys().map(|k| k.0).collect();
+    if distinct.len() < 2 && !distinct.iter().any(|k| scenes_per_kind(k) > 1) {
+        return;
+    }
+    let _ = writeln!(md, "Per tree kind, the scenes of each kind pooled:\n");
+    let _ = writeln!(md, "| tree kind | strategy | scenes | episodes | harvest rate | accessible / in reach | picked / accessible | pick attempts touching wood |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let pooled = |list: &[&Summary], f: &dyn Fn(&Summary) -> &Rate| Rate::new(list.iter().map(|s| f(s).successes).sum(), list.iter().map(|s| f(s).trials).sum());
+    for ((kind, label), list) in &kinds {
+        let _ = writeln!(
+            md,
+            "| {kind} | {label} | {} | {} | {} | {} | {} | {} |",
+            list.len(),
+            list.iter().map(|s| s.episodes).sum::<usize>(),
+            rate(&pooled(list, &|s| &s.harvest_rate)),
+            rate(&pooled(list, &|s| &s.accessible_share)),
+            rate(&pooled(list, &|s| &s.accessible_harvest_rate)),
+            rate(&pooled(list, &|s| &s.pick_attempts_with_wood)),
+        );
+    }
+    let _ = writeln!(md);
 }
 
 /// Where the apples in reach went, per scene and strategy; nothing for results that did not
@@ -125,6 +158,7 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
         );
     }
     let _ = writeln!(md);
+    kinds_table(&mut md, summaries);
     whereabouts_table(&mut md, summaries);
     for (stem, title) in plots {
         let _ = writeln!(md, "## {title}\n\n![{title}]({stem}.png)\n\n([SVG]({stem}.svg))\n");
@@ -136,4 +170,32 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
         let _ = writeln!(md, "| {} | {} | {} | {} |", p.robot, p.seconds, p.success, p.citation);
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::summary::{Row, summarize};
+
+    #[test]
+    fn a_kind_pools_its_scenes_and_explicit_trees_stay_out() {
+        let row = |scene: &str, kind: &str, picked: usize, in_reach: usize| Row {
+            scene: scene.into(),
+            tree_kind: kind.into(),
+            strategy: "oracle".into(),
+            leaves: "soft".into(),
+            apples_picked: picked,
+            apples_in_reach: in_reach,
+            ..Default::default()
+        };
+        let rows = [row("scenes/fruiting_wall.ron", "fruiting_wall", 8, 10), row("scenes/row.ron", "fruiting_wall", 20, 30), row("scenes/lab.ron", "explicit", 4, 4), row("scenes/paper_sim.ron", "explicit", 2, 2)];
+        let mut md = String::new();
+        kinds_table(&mut md, &summarize(&rows));
+        let lines: Vec<&str> = md.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| tree kind")).collect();
+        assert_eq!(lines.len(), 1, "{md}");
+        assert!(lines[0].starts_with("| fruiting_wall | oracle | 2 | 2 | 70 % (28/40;"), "{md}");
+        let mut one = String::new();
+        kinds_table(&mut one, &summarize(&rows[..1]));
+        assert!(one.is_empty(), "one scene of one kind repeats the table above: {one}");
+    }
 }
