@@ -6,5 +6,6 @@
 pub mod approach;
 pub mod free_space;
 pub mod hpirc;
+pub mod occupancy;
 pub mod oracle;
 pub mod rrt;
