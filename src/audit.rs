@@ -304,7 +304,9 @@ fn hpirc_stage(graph: &crate::graph::HarvestGraph, nodes: &[usize]) -> Option<Hp
 pub struct AppleTruth {
     pub index: usize,
     pub label: Option<String>,
-    /// G can reach a pre-grasp pose in front of it and the grasp there (`reachable_grasp`).
+    /// G reaches it: a pre-grasp pose in front of it and the grasp there (`reachable_grasp`), or
+    /// some other approach with IK, whatever stands in the way (`reachable_apples`); in a row,
+    /// from any stop.
     pub in_reach: bool,
     /// In reach, and some approach has its pre-grasp point and grasp free of everything hard,
     /// with an IK solution ([`accessible_apples`](crate::fsm::accessible_apples)).
@@ -353,7 +355,8 @@ fn compute_ground_truth(world: &mut World) {
             hit_id: surfaces.hit_id(Surface::Part(PartKind::Apple(i))).expect("every apple is a surface"),
         })
         .collect();
-    // In a row an apple is in reach, and accessible, if it is so from any stop of the platform.
+    // An apple is in reach when G reaches its straight approach from its base or some other
+    // approach (every strategy may take any open side); in a row, from any stop.
     let stops = world.resource::<crate::world::platform::Platform>().stops.clone();
     let mut accessible = vec![false; apples.len()];
     let mut in_reach = vec![false; apples.len()];
@@ -361,6 +364,9 @@ fn compute_ground_truth(world: &mut World) {
         let base = grasp_base_at(world, stop);
         for (i, a) in scene.geometry.apples.iter().enumerate() {
             in_reach[i] |= reachable_grasp(&tcp, &base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some();
+        }
+        for (i, yes) in crate::fsm::reachable_apples(world).into_iter().enumerate() {
+            in_reach[i] |= yes;
         }
         for (i, yes) in crate::fsm::accessible_apples(world).into_iter().enumerate() {
             accessible[i] |= yes;

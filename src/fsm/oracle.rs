@@ -230,6 +230,19 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
 /// Abundant Robotics' "accessible fruit". Asked of the truth, at the start of every run,
 /// whatever the strategy; the report's `apples_accessible` counts them.
 pub fn accessible_apples(world: &mut World) -> Vec<bool> {
+    approachable_apples(world, true)
+}
+
+/// For every apple (scene order), whether some approach to it has an IK solution with the
+/// forearm behind the hand, whatever stands in the way: in G's reach from any side, as every
+/// strategy may approach.
+pub fn reachable_apples(world: &mut World) -> Vec<bool> {
+    approachable_apples(world, false)
+}
+
+/// Whether some approach to each apple has an IK solution, and, where `hard_free`, its
+/// pre-grasp point and grasp free of everything hard.
+fn approachable_apples(world: &mut World, hard_free: bool) -> Vec<bool> {
     let truth = true_scene(world);
     let count = world.resource::<CurrentScene>().0.geometry.apples.len();
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
@@ -247,9 +260,9 @@ pub fn accessible_apples(world: &mut World) -> Vec<bool> {
             world,
             (center, radius),
             shell,
-            "free of everything hard",
-            |rotation, p| space(rotation).hand_free(p),
-            |profile, rotation, pregrasp| segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| hard_but_the_apple.ball_free(c, r))),
+            if hard_free { "free of everything hard" } else { "in reach" },
+            |rotation, p| !hard_free || space(rotation).hand_free(p),
+            |profile, rotation, pregrasp| !hard_free || segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| hard_but_the_apple.ball_free(c, r))),
             1,
             &[],
         )
