@@ -305,11 +305,11 @@ pub struct AppleTruth {
     pub index: usize,
     pub label: Option<String>,
     /// G reaches it: a pre-grasp pose in front of it and the grasp there (`reachable_grasp`), or
-    /// some other approach with IK, whatever stands in the way (`reachable_apples`); in a row,
+    /// some other approach with IK, whatever stands in the way (`Approachable::reachable`); in a row,
     /// from any stop.
     pub in_reach: bool,
     /// In reach, and some approach has its pre-grasp point and grasp free of everything hard,
-    /// with an IK solution ([`accessible_apples`](crate::fsm::accessible_apples)).
+    /// with an IK solution ([`Approachable::accessible`](crate::fsm::Approachable)).
     pub accessible: bool,
     /// Its centre lies in the field of view of G's start camera.
     pub in_grasp_start_view: bool,
@@ -323,7 +323,7 @@ fn grasp_base_at(world: &mut World, at_m: f64) -> glam::DAffine3 {
     let scene = world.resource::<CurrentScene>().0.clone();
     let mut arms = world.query::<&mut Arm>();
     let mut g = arms.iter_mut(world).find(|a| a.role == ArmRole::Grasp).expect("a scene has a grasp arm");
-    let base = crate::world::platform::carried(at_m, &scene.spec.arms[g.index].world_from_base());
+    let base = crate::scene::layout::carried_base(at_m, &scene.spec.arms[g.index].world_from_base());
     if g.world_from_base != base {
         g.world_from_base = base;
         g.update_poses();
@@ -365,11 +365,9 @@ fn compute_ground_truth(world: &mut World) {
         for (i, a) in scene.geometry.apples.iter().enumerate() {
             in_reach[i] |= reachable_grasp(&tcp, &base, a.position, a.radius, &vec![0.0; tcp.chain.dof()]).is_some();
         }
-        for (i, yes) in crate::fsm::reachable_apples(world).into_iter().enumerate() {
-            in_reach[i] |= yes;
-        }
-        for (i, yes) in crate::fsm::accessible_apples(world).into_iter().enumerate() {
-            accessible[i] |= yes;
+        for (i, a) in crate::fsm::approachable_apples(world).into_iter().enumerate() {
+            in_reach[i] |= a.reachable;
+            accessible[i] |= a.accessible;
         }
     }
     grasp_base_at(world, stops[0]);

@@ -34,7 +34,7 @@ use crate::scene::ArmRole;
 use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::{last_frame, mask_own_geometry};
-pub use oracle::{OracleRun, accessible_apples, reachable_apples};
+pub use oracle::{Approachable, OracleRun, approachable_apples};
 pub use search::{ProblemRecord, SearchArm, SearchState, ViewRecord, forget_arm_facts};
 
 /// G's per-state systems, in `Decide`. Each runs only in its own state, and the state changes

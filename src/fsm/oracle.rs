@@ -223,32 +223,28 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
     ok
 }
 
-/// For every apple (scene order), whether it is accessible: it hangs in G's workspace and some
-/// approach ([`approach_frames`](crate::planning::approach::approach_frames)) has its pre-grasp
-/// point and grasp free of everything hard (wood, other apples, posts, the bin, the arms; with
-/// either leaf rule, leaves yield) and an IK solution with the forearm behind the hand:
-/// Abundant Robotics' "accessible fruit". Asked of the truth, at the start of every run,
-/// whatever the strategy; the report's `apples_accessible` counts them.
-pub fn accessible_apples(world: &mut World) -> Vec<bool> {
-    approachable_apples(world, true)
+/// How G may come at an apple, from the truth: `reachable`, some approach
+/// ([`approach_frames`](crate::planning::approach::approach_frames)) has an IK solution with the
+/// forearm behind the hand, whatever stands in the way (in G's reach from any side, as every
+/// strategy may approach); `accessible`, one of those also has its pre-grasp point and grasp
+/// free of everything hard (wood, other apples, posts, the bin, the arms; with either leaf
+/// rule, leaves yield): Abundant Robotics' "accessible fruit".
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Approachable {
+    pub reachable: bool,
+    pub accessible: bool,
 }
 
-/// For every apple (scene order), whether some approach to it has an IK solution with the
-/// forearm behind the hand, whatever stands in the way: in G's reach from any side, as every
-/// strategy may approach.
-pub fn reachable_apples(world: &mut World) -> Vec<bool> {
-    approachable_apples(world, false)
-}
-
-/// Whether some approach to each apple has an IK solution, and, where `hard_free`, its
-/// pre-grasp point and grasp free of everything hard.
-fn approachable_apples(world: &mut World, hard_free: bool) -> Vec<bool> {
+/// [`Approachable`] for every apple (scene order) in G's workspace, from one view of the truth.
+/// Asked at the start of every run, whatever the strategy; the report's `apples_in_reach` and
+/// `apples_accessible` count them.
+pub fn approachable_apples(world: &mut World) -> Vec<Approachable> {
     let truth = true_scene(world);
     let count = world.resource::<CurrentScene>().0.geometry.apples.len();
     let step = world.resource::<CurrentScene>().0.spec.planning.check_step_m;
     let facts = arm_facts(world);
     let (shell, hand) = (facts.grasp_shell, &facts.grasp_hand);
-    let mut accessible = vec![false; count];
+    let mut out = vec![Approachable::default(); count];
     for &(index, id, center, radius) in &truth.apples {
         if !shell.contains(center) {
             continue;
@@ -256,19 +252,24 @@ fn approachable_apples(world: &mut World, hard_free: bool) -> Vec<bool> {
         let hard = TrueColliders { scene: &truth.scene, skip: &|i| truth.is_leaf(i) };
         let hard_but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id || truth.is_leaf(i) };
         let space = |rotation| TcpSpace { view: hard, shell, volume: Volume::EVERYWHERE, hand, rotation: HandRotation::fixed(rotation), step };
-        accessible[index] = goals_for(
-            world,
-            (center, radius),
-            shell,
-            if hard_free { "free of everything hard" } else { "in reach" },
-            |rotation, p| !hard_free || space(rotation).hand_free(p),
-            |profile, rotation, pregrasp| !hard_free || segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| hard_but_the_apple.ball_free(c, r))),
-            1,
-            &[],
-        )
-        .is_ok();
+        let some_goal = |world: &mut World, hard_free: bool| {
+            goals_for(
+                world,
+                (center, radius),
+                shell,
+                if hard_free { "free of everything hard" } else { "in reach" },
+                |rotation, p| !hard_free || space(rotation).hand_free(p),
+                |profile, rotation, pregrasp| !hard_free || segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| hard_but_the_apple.ball_free(c, r))),
+                1,
+                &[],
+            )
+            .is_ok()
+        };
+        let reachable = some_goal(world, false);
+        // A hard-free approach with IK is one with IK: only a reachable apple can be accessible.
+        out[index] = Approachable { reachable, accessible: reachable && some_goal(world, true) };
     }
-    accessible
+    out
 }
 
 /// Where the apple expected at `expected` (`radius`) truly is, if it still hangs there: what

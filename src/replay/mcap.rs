@@ -182,7 +182,7 @@ impl<'a> Playback<'a> {
                 PartKind::Leaf(i) if self.swings.contains_key(&i) => Some((p.kind, self.leaf_now(p).pose)),
                 _ => None,
             });
-            let moved: Vec<_> = swung.chain(crate::scene::layout::carried_parts(&parts, self.arms.offset)).collect();
+            let moved: Vec<_> = swung.chain(crate::scene::layout::carried_parts(&parts, self.arms.platform_m)).collect();
             self.swung_statics = Some(crate::sensing::surfaces::with_parts_at(&self.statics, &parts, moved));
         }
         let statics = self.swung_statics.clone().expect("set above");
@@ -224,7 +224,7 @@ impl<'a> Playback<'a> {
             self.swung_statics = None;
         }
         if let Some(at) = tick.platform_m {
-            self.arms.offset = DVec3::X * at;
+            self.arms.platform_m = at;
             self.swung_statics = None;
         }
         self.q = self.arms.q_of(tick)?;
@@ -252,8 +252,8 @@ fn stamp(tick: u64, dt: f64) -> Value {
 struct ArmPoser<'a> {
     scene: &'a LoadedScene,
     cameras: Vec<ArmKinematics>,
-    /// How far a row's platform has carried the arms from where the scene puts them.
-    offset: DVec3,
+    /// Where a row's platform has carried the arms, metres along the row.
+    platform_m: f64,
 }
 
 impl<'a> ArmPoser<'a> {
@@ -265,12 +265,12 @@ impl<'a> ArmPoser<'a> {
         }
         // Scene validation checked that each camera link exists.
         let cameras = scene.spec.arms.iter().zip(&scene.robots).map(|(spec, model)| ArmKinematics::new(model, &spec.camera.link).expect("validated camera link")).collect();
-        Ok(Self { scene, cameras, offset: DVec3::ZERO })
+        Ok(Self { scene, cameras, platform_m: 0.0 })
     }
 
     /// An arm's base frame in the world, where the platform has carried it.
     fn base(&self, spec: &crate::scene::ArmSpec) -> DAffine3 {
-        DAffine3::from_translation(self.offset) * spec.world_from_base()
+        crate::scene::layout::carried_base(self.platform_m, &spec.world_from_base())
     }
 
     /// Each arm's joints (in the order of the scene's arms) after `tick`.

@@ -151,10 +151,17 @@ pub fn rides_platform(kind: PartKind) -> bool {
     matches!(kind, PartKind::Pedestal(_) | PartKind::BinWall(_))
 }
 
-/// The parts the platform carries, where it has carried them: `offset` from where the scene
-/// puts them.
-pub fn carried_parts(parts: &[Part], offset: DVec3) -> impl Iterator<Item = (PartKind, Pose)> + '_ {
-    parts.iter().filter(move |p| offset != DVec3::ZERO && rides_platform(p.kind)).map(move |p| (p.kind, Pose { translation: p.pose.translation + offset, rotation: p.pose.rotation }))
+/// An arm's base frame `written` (as the scene puts it) with a row's platform `at_m` metres
+/// along the row.
+pub fn carried_base(at_m: f64, written: &glam::DAffine3) -> glam::DAffine3 {
+    glam::DAffine3::from_translation(DVec3::X * at_m) * *written
+}
+
+/// The parts the platform carries, where it has carried them: the platform `at_m` metres along
+/// the row from where the scene puts them.
+pub fn carried_parts(parts: &[Part], at_m: f64) -> impl Iterator<Item = (PartKind, Pose)> + '_ {
+    let offset = DVec3::X * at_m;
+    parts.iter().filter(move |p| at_m != 0.0 && rides_platform(p.kind)).map(move |p| (p.kind, Pose { translation: p.pose.translation + offset, rotation: p.pose.rotation }))
 }
 
 /// The bin's floor and four walls.

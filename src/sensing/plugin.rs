@@ -70,11 +70,11 @@ pub fn surfaces(world: &mut World) -> Surfaces {
 /// platform, not rebuilt.
 fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
     let swings = world.get_resource::<crate::world::foliage::LeafSwings>();
-    let offset = world.get_resource::<crate::world::platform::Platform>().map_or(glam::DVec3::ZERO, |p| p.offset());
-    if swings.is_none() && offset == glam::DVec3::ZERO {
+    let at_m = world.get_resource::<crate::world::platform::Platform>().map_or(0.0, |p| p.at_m);
+    if swings.is_none() && at_m == 0.0 {
         return world.resource::<StaticSurfaces>().layer.clone();
     }
-    let version = (swings.map_or(0, |s| s.version), offset.x.to_bits());
+    let version = (swings.map_or(0, |s| s.version), at_m.to_bits());
     if let Some((cached, layer)) = &world.resource::<StaticSurfaces>().swung
         && *cached == version
     {
@@ -85,7 +85,7 @@ fn with_swung_leaves(world: &mut World) -> Arc<SurfaceLayer> {
     let scene = world.resource::<CurrentScene>().0.clone();
     let parts = crate::scene::layout::world_parts(&scene.spec, &scene.geometry);
     let swung: Vec<(PartKind, crate::scene::layout::Pose)> = swings.map(|s| s.foliage.swung().filter_map(|i| Some((PartKind::Leaf(i), s.pose(tree, i)?))).collect()).unwrap_or_default();
-    let moved = swung.into_iter().chain(crate::scene::layout::carried_parts(&parts, offset));
+    let moved = swung.into_iter().chain(crate::scene::layout::carried_parts(&parts, at_m));
     let layer = with_parts_at(&world.resource::<StaticSurfaces>().layer, &parts, moved);
     world.resource_mut::<StaticSurfaces>().swung = Some((version, layer.clone()));
     if let Some(mut split) = world.get_resource_mut::<crate::sim::TimeSplit>() {

@@ -169,7 +169,7 @@ fn show(
         platform.at_m = moment.platform_m;
     }
     for mut arm in &mut arms {
-        let carried = crate::world::platform::carried(moment.platform_m, &scene.0.spec.arms[arm.index].world_from_base());
+        let carried = crate::scene::layout::carried_base(moment.platform_m, &scene.0.spec.arms[arm.index].world_from_base());
         if arm.world_from_base != carried {
             arm.world_from_base = carried;
             arm.update_poses();

@@ -47,7 +47,7 @@ impl Platform {
 
     /// An arm's base frame in the world, carried: `written` is the scene's (at offset 0).
     pub fn carried(&self, written: &DAffine3) -> DAffine3 {
-        carried(self.at_m, written)
+        crate::scene::layout::carried_base(self.at_m, written)
     }
 
     /// The bin where the platform has carried it.
@@ -79,11 +79,6 @@ impl Platform {
     fn moved(&self) -> bool {
         self.at_m != self.placed_m
     }
-}
-
-/// An arm's base frame `written` (as the scene puts it) with the platform `at_m` along the row.
-pub fn carried(at_m: f64, written: &DAffine3) -> DAffine3 {
-    DAffine3::from_translation(DVec3::X * at_m) * *written
 }
 
 /// Where a carried part stands at platform offset 0 (as the scene puts it).
