@@ -348,6 +348,8 @@ pub enum PoseRefused {
     NearGrasp,
     /// S's links would come near where G goes (its position nodes, its red apples).
     NearGraspPlaces,
+    /// S's links would come near its own pedestal (from its URDF and its mount).
+    NearOwnPedestal,
     /// No frame of S shows the whole move free.
     NotSeenFree,
 }

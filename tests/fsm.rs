@@ -139,6 +139,18 @@ fn hpirc_harvests_the_paper_scenes_without_touching_wood_or_the_other_arm() {
 }
 
 #[test]
+fn s_keeps_its_links_off_its_own_pedestal() {
+    // On the fruiting wall at its own seed, S's upper arm met the top edge of its pedestal three
+    // times while HPIRC positioned it (builds up to 76dd2b4): S's moves were checked against
+    // what the images show, and the pedestal under S's shoulder is in none of them. Its poses
+    // are now refused where a link of its URDF would come near its own mount.
+    let report = run_episode(common::scene("scenes/fruiting_wall.ron"), RunOptions::default(), |_| {});
+    assert!(report.hpirc_attempts.unwrap() > 0, "S positioned itself for HPIRC");
+    assert_eq!(report.search_contacts.by_touched.get("pedestal"), None, "{:?}", report.search_contacts);
+    assert_eq!(report.collisions, Some(0), "{:?}", report.contacts);
+}
+
+#[test]
 fn in_the_paper_scene_g_alone_picks_a_and_b_stays_blue_as_in_the_papers_fig_9() {
     let report = run_episode(common::scene("scenes/paper_sim.ron"), grasp_only(), |_| {});
     let fate = |label: &str| report.apples.iter().find(|a| a.label.as_deref() == Some(label)).unwrap().clone();

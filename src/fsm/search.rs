@@ -29,6 +29,7 @@ use crate::planning::free_space::DepthView;
 use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls, turned};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
+use crate::robot::kinematics::link_balls;
 use crate::scene::{ArmRole, LeafRule};
 use crate::sensing::Capture;
 use crate::sensing::detect::Detection;
@@ -430,7 +431,15 @@ fn search_pose_allowed(world: &mut World, pose: &DAffine3) -> Result<Vec<f64>, P
         let red = graph.apples(crate::graph::AppleNode::Red);
         graph.nodes().filter(|(n, node)| matches!(node.kind, NodeKind::Position { .. }) || red.contains(n)).map(|(_, node)| node.position).collect()
     };
+    let (model, base, margin) = {
+        let s = arm(world, ArmRole::Search);
+        (s.model.clone(), s.world_from_base, world.resource::<CurrentScene>().0.spec.planning.margin_m)
+    };
+    let mount = model.mount_links();
     for qi in joint_path(&q, &goal) {
+        if !crate::scene::layout::clear_of_pedestal(base.translation, link_balls(&model, &qi, &mount).into_iter().map(|(c, r)| (base.transform_point3(c), r)), margin) {
+            return Err(PoseRefused::NearOwnPedestal);
+        }
         let s_links = arm_segments(world, ArmRole::Search, Some(&qi));
         if !clear_of_grasp(&s_links, &g_links) {
             return Err(PoseRefused::NearGrasp);

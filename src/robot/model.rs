@@ -306,6 +306,13 @@ impl RobotModel {
         hand
     }
 
+    /// The links that sit on the arm's mount: those reached from the root through at most one
+    /// moving joint (for a UR5: the base and the shoulder, which turns on it). Their shapes
+    /// rest on the pedestal; every other link must keep off it.
+    pub fn mount_links(&self) -> Vec<usize> {
+        (0..self.links.len()).filter(|&l| self.path_to(l).iter().filter(|&&j| self.joints[j].is_actuated()).count() <= 1).collect()
+    }
+
     /// The joints from the root to `link`, root first.
     pub fn path_to(&self, link: usize) -> Vec<usize> {
         let mut path = Vec::new();
@@ -373,6 +380,15 @@ mod tests {
     fn a_second_root_is_an_error() {
         let e = load(&TWO_LINKS.replace(r#"<link name="base"/>"#, r#"<link name="base"/><link name="stray"/>"#)).unwrap_err();
         assert_eq!(e.to_string(), "r.urdf: expected one root link, found 2: base, stray");
+    }
+
+    #[test]
+    fn the_mount_links_are_those_before_the_second_moving_joint() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+        let ur5 = RobotModel::load(&assets.join("urdf/ur5_gripper.urdf"), &assets).unwrap();
+        let names: Vec<&str> = ur5.mount_links().into_iter().map(|l| ur5.links[l].name.as_str()).collect();
+        assert!(names.contains(&"base_link") && names.contains(&"shoulder_link"), "{names:?}");
+        assert!(!names.contains(&"upper_arm_link") && !names.contains(&"wrist_3_link"), "{names:?}");
     }
 
     #[test]

@@ -133,17 +133,24 @@ pub fn world_parts(spec: &SceneSpec, geometry: &SceneGeometry) -> Vec<Part> {
         parts.push(Part { kind: PartKind::BinWall(i), primitive, pose, material: Material::Bin });
     }
     for (i, arm) in spec.arms.iter().enumerate() {
-        let base = arm.base.position;
-        if base.z > 0.01 {
-            parts.push(Part {
-                kind: PartKind::Pedestal(i),
-                primitive: Primitive::Cuboid { half_extents: DVec3::new(PEDESTAL_HALF_WIDTH, PEDESTAL_HALF_WIDTH, base.z / 2.0) },
-                pose: Pose::from_translation(DVec3::new(base.x, base.y, base.z / 2.0)),
-                material: Material::Arm,
-            });
+        if let Some((center, half_extents)) = pedestal_box(arm.base.position) {
+            parts.push(Part { kind: PartKind::Pedestal(i), primitive: Primitive::Cuboid { half_extents }, pose: Pose::from_translation(center), material: Material::Arm });
         }
     }
     parts
+}
+
+/// The pedestal under an arm's base (centre, half extents; world, axis-aligned): a column
+/// from the ground up to the base, none for a base on the ground.
+pub fn pedestal_box(base: DVec3) -> Option<(DVec3, DVec3)> {
+    (base.z > 0.01).then(|| (DVec3::new(base.x, base.y, base.z / 2.0), DVec3::new(PEDESTAL_HALF_WIDTH, PEDESTAL_HALF_WIDTH, base.z / 2.0)))
+}
+
+/// Whether every ball (world: centre, radius) keeps `margin` from the pedestal under `base`:
+/// the arm's own mount, which it knows as it knows its links.
+pub fn clear_of_pedestal(base: DVec3, balls: impl IntoIterator<Item = (DVec3, f64)>, margin: f64) -> bool {
+    let Some((center, half)) = pedestal_box(base) else { return true };
+    balls.into_iter().all(|(c, r)| ((c - center).abs() - half).max(DVec3::ZERO).length() > r + margin)
 }
 
 /// What rides on a row's platform with the arms: their pedestals and the bin's walls.
@@ -182,6 +189,19 @@ fn bin_walls(bin: &BinSpec) -> Vec<(Primitive, Pose)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ball_is_clear_of_the_pedestal_by_its_distance_to_the_column() {
+        let base = DVec3::new(1.0, 0.0, 0.6);
+        // The column spans x, y in 0.9..1.1 and z in 0..0.6.
+        let clear = |c: DVec3, r: f64| clear_of_pedestal(base, [(c, r)], 0.01);
+        assert!(!clear(DVec3::new(1.0, 0.0, 0.3), 0.01), "inside");
+        assert!(!clear(DVec3::new(0.86, 0.0, 0.5), 0.05), "4 cm beside a face, 5 cm ball");
+        assert!(clear(DVec3::new(0.8, 0.0, 0.5), 0.05), "10 cm beside it");
+        assert!(!clear(DVec3::new(0.88, 0.05, 0.64), 0.05), "over the top edge, 4.5 cm away");
+        assert!(clear(DVec3::new(0.84, 0.0, 0.7), 0.05), "above and beside the top edge, 11.7 cm from it");
+        assert!(clear_of_pedestal(base.with_z(0.0), [(DVec3::ZERO, 1.0)], 0.0), "a base on the ground has none");
+    }
 
     #[test]
     fn capsule_between_points_spans_them() {
