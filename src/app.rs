@@ -362,10 +362,11 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
     };
     let search_frames = world.resource::<EventLog>().0.iter().filter(|e| matches!(e.event, crate::sim::Event::Frame { camera: "search", .. })).count();
     let hpirc = settings.strategy.runs_hpirc().then(|| &world.resource::<crate::fsm::SearchArm>().attempts);
-    // Planning time is HPIRC's, or the oracle's; G alone plans nothing but its approaches.
+    // Planning time is HPIRC's, the oracle's or the map's; G alone plans nothing but its approaches.
     let planned = match settings.strategy {
         crate::sim::Strategy::Hpirc | crate::sim::Strategy::HpircGFrames => hpirc,
         crate::sim::Strategy::Oracle => Some(&world.resource::<crate::fsm::OracleRun>().attempts),
+        crate::sim::Strategy::Map => Some(&world.resource::<crate::fsm::MapRun>().attempts),
         crate::sim::Strategy::GraspOnly => None,
     };
     RunReport {

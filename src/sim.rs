@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 use crate::metrics::Outcome;
 use crate::scene::LoadedScene;
 
-/// How G gets to apples: the paper's cooperative method, G alone, or an oracle baseline.
+/// How G gets to apples: the paper's cooperative method, G alone, an oracle baseline, or the
+/// baseline a robotics user would reach for (a fused occupancy map).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Strategy {
@@ -26,14 +27,22 @@ pub enum Strategy {
     GraspOnly,
     /// Perfect knowledge of apples and free space: an upper bound for comparison.
     Oracle,
+    /// MoveIt's way: both arms' frames fused into an occupancy map, G's picks planned with RRT-Connect in it, the whole arm checked
+    Map,
 }
 
 impl Strategy {
-    pub const ALL: [Strategy; 4] = [Strategy::Hpirc, Strategy::HpircGFrames, Strategy::GraspOnly, Strategy::Oracle];
+    pub const ALL: [Strategy; 5] = [Strategy::Hpirc, Strategy::HpircGFrames, Strategy::GraspOnly, Strategy::Oracle, Strategy::Map];
 
     /// S runs HPIRC.
     pub fn runs_hpirc(self) -> bool {
         matches!(self, Strategy::Hpirc | Strategy::HpircGFrames)
+    }
+
+    /// S goes on looking for the apples outside C after the scan: HPIRC's views, or the map's
+    /// next best views.
+    pub fn searches(self) -> bool {
+        self.runs_hpirc() || self == Strategy::Map
     }
 
     pub fn name(self) -> &'static str {
@@ -42,6 +51,7 @@ impl Strategy {
             Strategy::HpircGFrames => "hpirc-g-frames",
             Strategy::GraspOnly => "grasp-only",
             Strategy::Oracle => "oracle",
+            Strategy::Map => "map",
         }
     }
 }
@@ -140,6 +150,8 @@ pub struct TimeSplit {
     pub physics_s: f64,
     /// The leaves' swings (`world::foliage`) and the refits of the cameras' layer for them.
     pub leaves_s: f64,
+    /// Fusing frames into the occupancy map (`--strategy map`).
+    pub mapping_s: f64,
     /// When the current tick's physics began.
     pub physics_started: Option<std::time::Instant>,
 }
@@ -306,6 +318,8 @@ pub enum Event {
     Hpirc { attempt: Attempt },
     /// The oracle planned for an apple node (once per pass that took it up).
     Oracle { attempt: Attempt },
+    /// The map strategy planned for an apple node (once per pass that took it up).
+    MapPlan { attempt: Attempt },
     /// An apple node got its outcome.
     Outcome { node: usize, outcome: crate::graph::NodeOutcome },
     /// A row's platform set off for its stop `stop` (`arrived` false) or got there, `at_m`

@@ -194,6 +194,28 @@ fn hpirc_g_frames_joins_an_apple_whose_grasp_g_saw_free_and_says_so_in_its_certi
 }
 
 #[test]
+fn the_map_strategy_plans_in_the_fused_map_where_g_alone_finds_no_way() {
+    // Orchard tree 0 at its own seed (as the bench runs it): G's own images certify no approach
+    // to any apple; planning in the map both arms' frames fused into (S looking where it is
+    // unknown round the apples) joins some, G picks them, and no link touches wood.
+    let scene = Arc::new(common::scene("scenes/orchard.ron").with_tree_seed(0).unwrap());
+    let with = |strategy| pomona::app::run_episode_logged(scene.clone(), RunOptions { seed: Some(0), strategy: Some(strategy), ..Default::default() }, false, |_| {});
+    let alone = with(Strategy::GraspOnly);
+    assert_eq!(alone.report.apples_picked, Some(0), "{:?}", alone.report.apples);
+    let map = with(Strategy::Map);
+    assert_eq!(map.report.strategy, "map");
+    let by_map = map.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Edge { kind: "visibility", provenance, .. } if provenance.contains("(map)"))).count();
+    assert!(by_map >= 2, "{:?}", map.report.apples);
+    assert!(map.report.apples_picked.unwrap() >= 2, "{:?}", map.report.apples);
+    assert_eq!(map.report.collisions, Some(0), "{:?}", map.report.contacts);
+    assert_eq!(map.report.pick_attempts_with_wood, 0);
+    let looks = map.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Frame { camera: "search", .. })).count();
+    assert!(looks > alone.events.iter().filter(|e| matches!(&e.event, pomona::sim::Event::Frame { camera: "search", .. })).count(), "S looked into the map after its scan");
+    let planning = map.report.planning_time_ms.as_ref().expect("the map's planning time");
+    assert!(!planning.per_attempt.is_empty());
+}
+
+#[test]
 fn the_oracle_harvests_the_paper_scenes_from_the_truth_without_a_single_image() {
     for path in ["scenes/lab.ron", "scenes/paper_sim.ron"] {
         let options = RunOptions { strategy: Some(Strategy::Oracle), ..Default::default() };

@@ -113,14 +113,17 @@ pub struct Row {
     pub harvest_time_s: f64,
     pub cycle_time_s: Option<f64>,
     pub wall_time_s: f64,
-    /// The wall time split (`run --profile`): ray casting, detection, HPIRC planning, physics,
-    /// the leaves' swings, and the rest.
+    /// The wall time split (`run --profile`): ray casting, detection, planning (HPIRC's, the
+    /// oracle's or the map's), physics, the leaves' swings, mapping, and the rest.
     pub wall_ray_casting_s: f64,
     pub wall_detection_s: f64,
     pub wall_planning_s: f64,
     pub wall_physics_s: f64,
     #[serde(default)]
     pub wall_leaves_s: f64,
+    /// Fusing frames into the occupancy map (`map`).
+    #[serde(default)]
+    pub wall_mapping_s: f64,
     pub wall_other_s: f64,
     /// HPIRC's CPU time per attempt, milliseconds, `;`-separated.
     pub planning_time_ms: String,
@@ -189,6 +192,7 @@ impl Row {
             wall_planning_s: r.time_split_s.planning,
             wall_physics_s: r.time_split_s.physics,
             wall_leaves_s: r.time_split_s.leaves,
+            wall_mapping_s: r.time_split_s.mapping,
             wall_other_s: r.time_split_s.other,
             planning_time_ms: r.planning_time_ms.as_ref().map_or_else(String::new, |p| p.per_attempt.iter().map(|t| format!("{t:.3}")).collect::<Vec<_>>().join(";")),
             accounting_breaches: r.accounting_breaches,

@@ -3,7 +3,9 @@
 //! red ones G has no certified approach to. When a path joins one to C, back to CONTINUE; when
 //! none is left to try, the harvest is over. With `--strategy grasp-only` S connects nothing,
 //! and EXTEND ends the run with the apples outside C left. With `--strategy oracle` the oracle
-//! plans again for the apples it could not join, once per apple picked since its last pass.
+//! plans again for the apples it could not join, once per apple picked since its last pass;
+//! with `--strategy map` G plans in the occupancy map whenever it took a frame or an apple was
+//! picked since its last pass.
 
 use bevy::prelude::*;
 
@@ -26,9 +28,13 @@ fn extend(world: &mut World) {
     if strategy == Strategy::Oracle && super::oracle::pass_due(world) && super::oracle::pass(world) > 0 {
         return go(world, HarvestState::Continue);
     }
+    if strategy == Strategy::Map && super::map::pass_due(world) && super::map::pass(world) > 0 {
+        return go(world, HarvestState::Continue);
+    }
     let outside = super::search::unconnected_apples(world);
-    if strategy.runs_hpirc() && !outside.is_empty() {
-        // S is at work on them; each ends joined to C or with the outcome `hpirc_failed`.
+    if strategy.searches() && !outside.is_empty() {
+        // S is at work on them; each ends joined to C or with the outcome `hpirc_failed` (with
+        // the map, `no_certified_approach` after S's looks).
         return;
     }
     let outcome = if outside.is_empty() { Outcome::Harvested } else { Outcome::ApplesOutsideC };

@@ -40,7 +40,7 @@ pub fn mask_own_geometry(detections: Vec<Detection>, bin: &BinSpec, grasp_tcp: D
 }
 
 /// `role`'s camera frame from where it stands, with the robot's own geometry masked out. The
-/// frame is also kept in [`KeptFrames`].
+/// frame is also kept in [`KeptFrames`] (and, with `--strategy map`, fused into the map).
 pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     let mut shot = capture(world, role, None);
     let bin = world.resource::<crate::world::platform::Platform>().bin(&world.resource::<CurrentScene>().0.spec.bin);
@@ -48,6 +48,7 @@ pub(super) fn look(world: &mut World, role: ArmRole) -> Capture {
     shot.detections = mask_own_geometry(std::mem::take(&mut shot.detections), &bin, tcp);
     let detections = shot.detections.iter().map(|d| (d.center.to_array(), d.radius)).collect();
     log(world, Event::Frame { camera: role.name(), frame: shot.index, detections });
+    super::map::fuse(world, role, &shot);
     let mut frames = world.resource_mut::<KeptFrames>();
     if frames.0.iter().filter(|f| f.role == role).count() == FRAMES_KEPT {
         let oldest = frames.0.iter().position(|f| f.role == role).expect("counted above");
@@ -83,7 +84,7 @@ pub(super) fn certify_approach(world: &mut World, shot: &Capture, d: &Detection)
 /// A pixel belongs to the target apple when its point lies within the detected sphere grown by
 /// this much (the detection's error): its rim, which colour segmentation leaves out of the blob,
 /// then does not block its own grasp.
-const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
+pub(super) const OWN_SURFACE_TOLERANCE_M: f64 = 0.01;
 
 /// The pixels of `shot` that are detection `d`'s own apple, which do not block its grasp
 /// ([`own_pixels`](crate::planning::free_space::own_pixels)); its face may read nearer than
@@ -183,7 +184,7 @@ pub(super) struct OwnHandMasks(Vec<(ArmRole, Intrinsics, Arc<Vec<bool>>)>);
 /// The hand moves with the camera, so it never blocks a corridor. Where the camera is fixed to the
 /// hand (no moving joint between them) the mask is drawn once, at the arm's zero joint state, and
 /// kept; otherwise it is drawn for the arm's joints now.
-fn own_hand_pixels(world: &mut World, role: ArmRole, shot: &Capture) -> Arc<Vec<bool>> {
+pub(super) fn own_hand_pixels(world: &mut World, role: ArmRole, shot: &Capture) -> Arc<Vec<bool>> {
     let intrinsics = shot.frame.intrinsics;
     if let Some((_, _, mask)) = world.resource::<OwnHandMasks>().0.iter().find(|(r, k, _)| *r == role && *k == intrinsics) {
         return mask.clone();

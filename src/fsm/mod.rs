@@ -11,8 +11,10 @@ mod continue_state;
 mod drive;
 mod drop;
 mod extend;
+mod from_c;
 mod initialize;
 mod look;
+mod map;
 mod moves;
 mod oracle;
 mod plan;
@@ -34,6 +36,7 @@ use crate::scene::ArmRole;
 use crate::sim::{Event, EventLog, SimClock, SimSystems};
 
 pub use look::{last_frame, mask_own_geometry};
+pub use map::MapRun;
 pub use oracle::{Approachable, OracleRun, approachable_apples};
 pub use search::{ProblemRecord, SearchArm, SearchState, ViewRecord, forget_arm_facts};
 
@@ -75,6 +78,7 @@ pub fn plugin(app: &mut App) {
             extend::plugin,
             search::plugin,
             oracle::plugin,
+            map::plugin,
         ))
         .add_systems(FixedUpdate, (account_tick, apply_state_transition).chain().in_set(SimSystems::Record));
 }

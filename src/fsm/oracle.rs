@@ -16,13 +16,13 @@ use glam::{DAffine3, DVec3};
 use petgraph::graph::NodeIndex;
 use rand_chacha::ChaCha8Rng;
 
-use super::search::{arm_facts, c_roots, goals_for, join_path, path_joints, roots_g_can_turn_at, sampling_volume, thread_cpu_seconds};
+use super::from_c::{Evidence, plan_from_c};
+use super::search::{arm_facts, goals_for, join_path, thread_cpu_seconds};
 use super::{Harvester, log, tick};
 use crate::graph::{Certificate, NodeOutcome};
 use crate::planning::free_space::segment_points;
-use crate::planning::hpirc::{BallFree, HandRotation, Search, TcpSpace, Volume};
+use crate::planning::hpirc::{BallFree, HandRotation, TcpSpace, Volume};
 use crate::planning::oracle::TrueColliders;
-use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::robot::kinematics::link_balls;
 use crate::scene::{ArmRole, LeafRule};
@@ -128,18 +128,12 @@ pub(super) fn pass(world: &mut World) -> usize {
     joined
 }
 
-/// Plans for one apple (node `node`, primitive `id`): a goal, then RRT-Connect from C on the
-/// true colliders, with HPIRC's budget for one apple (J views of K iterations) in one go.
+/// Plans for one apple (node `node`, primitive `id`) on the true colliders ([`plan_from_c`]).
 fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, center: DVec3, radius: f64) -> bool {
     let started = thread_cpu_seconds();
     let spec = world.resource::<CurrentScene>().0.spec.clone();
-    let facts = arm_facts(world);
-    let (shell, hand) = (facts.grasp_shell, &facts.grasp_hand);
-    let step = spec.planning.check_step_m;
     // With soft leaves the hand may push through leaves, as the physics lets it.
     let yields = |i: u32| spec.planning.leaves == LeafRule::Soft && truth.is_leaf(i);
-    let everything = TrueColliders { scene: &truth.scene, skip: &yields };
-    let but_the_apple = TrueColliders { scene: &truth.scene, skip: &|i| i == id || yields(i) };
     // The rest of G, beyond the hand its balls stand for, at every joint state along the way:
     // clear of all but leaves (which every strategy lets the arm behind the hand brush, as no
     // image vouches for it), the apple and G's own pedestal.
@@ -157,52 +151,17 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
             None => Ok(()),
         }
     };
-    let space = |view, rotation, volume| TcpSpace { view, shell, volume, hand, rotation, step };
-    let goals = goals_for(
-        world,
-        (center, radius),
-        shell,
-        "free of the true colliders",
-        |rotation, p| space(everything, HandRotation::fixed(rotation), Volume::EVERYWHERE).hand_free(p),
-        |profile, rotation, pregrasp| segment_points(pregrasp, center, step).all(|p| profile.profile_at(&DAffine3::from_mat3_translation(rotation, p)).all(|(c, r)| but_the_apple.ball_free(c, r))),
-        spec.hpirc.goals as usize,
-        &[],
-    );
-    let roots = c_roots(world);
-    let params = Params { epsilon: spec.hpirc.epsilon_m, max_iterations: (spec.hpirc.k * spec.hpirc.j) as usize };
+    let evidence = Evidence {
+        hand: TrueColliders { scene: &truth.scene, skip: &yields },
+        grasp: TrueColliders { scene: &truth.scene, skip: &|i| i == id || yields(i) },
+        arm: &arm_free,
+        described: "free of the true colliders",
+    };
     let stream = world.resource::<SimRng>().stream("oracle");
     let mut rng = world.resource_mut::<OracleRun>().rng.take().unwrap_or(stream);
-    // Goals in turn, each with the whole budget, until one gives a path G can follow; each
-    // goal's failure is kept for the reason.
-    let mut tried = Vec::new();
-    let mut iterations = 0;
-    let found = goals.and_then(|goals| {
-        let volume = sampling_volume(&spec, &roots, goals[0].pregrasp).ok_or("C has no node with joints")?;
-        for goal in goals {
-            let mut search = Search::default();
-            let turning = HandRotation::to_goal(&goal, shell.center);
-            let roots = roots_g_can_turn_at(world, roots.clone(), &turning);
-            let attempt = search
-                .grow_in(&space(everything, turning, volume), Some(goal), &roots, params, &mut rng)
-                .map_err(|e| format!("{e:?}"))
-                .and_then(|found| {
-                    debug_assert!(found.waypoints.windows(2).all(|w| space(everything, turning, volume).hand_free_along(w[0].0, w[1].0)));
-                    let joints = path_joints(world, &found, center, &turning, arm_free).map_err(|e| format!("G cannot follow the path: {e}"))?;
-                    Ok((found, joints, turning))
-                });
-            iterations += search.iterations;
-            match attempt {
-                Ok(found) => return Ok(found),
-                Err(why) => tried.push(why),
-            }
-        }
-        Err(match tried.as_slice() {
-            [only] => only.clone(),
-            all => format!("{} goals tried: {}", all.len(), all.iter().enumerate().map(|(i, why)| format!("{}. {why}", i + 1)).collect::<Vec<_>>().join("; ")),
-        })
-    });
+    let planned = plan_from_c(world, (center, radius), &evidence, &mut rng);
     world.resource_mut::<OracleRun>().rng = Some(rng);
-    let ok = match found {
+    let ok = match planned.found {
         Ok((found, joints, rotation)) => {
             let certificate = Certificate { camera: ORACLE_EVIDENCE.to_owned(), frame: 0, tick: tick(world), world_from_camera: DAffine3::IDENTITY, also_grasp_frames: Vec::new() };
             join_path(world, node, &found, &joints, &rotation, |_| certificate.clone(), &[], "oracle");
@@ -217,7 +176,7 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
             false
         }
     };
-    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, goals: tried.len() + ok as usize, iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
+    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, goals: planned.goals, iterations: planned.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
     log(world, Event::Oracle { attempt: attempt.clone() });
     world.resource_mut::<OracleRun>().attempts.push(attempt);
     ok

@@ -26,7 +26,7 @@ use crate::graph::{Certificate, Corridor, HpircStage, NodeKind, NodeOutcome, Pro
 use crate::motion::MoveStatus;
 use crate::planning::approach::{Hand, forearm_behind_hand, grasp_free_in, track};
 use crate::planning::free_space::DepthView;
-use crate::planning::hpirc::{CameraModel, Found, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls, turned};
+use crate::planning::hpirc::{CameraModel, Found, check_projection, Goal, GoalChecks, GraspShell, HandBalls, HandRotation, InImage, NoPath, Root, LatestTrees, Search, TreeGrowth, TreesView, Volume, perturbed_poses, rank_poses, seen_free, sees, sees_apple, segment_balls, turned};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
 use crate::robot::kinematics::link_balls;
@@ -170,6 +170,11 @@ const PERTURB_TILT_RAD: f64 = 0.25;
 /// Poses looked from per draw before it counts as spent.
 const LOOKS_PER_DRAW: usize = 3;
 
+/// With `--strategy map`, S scores a pose by the unknown cells within this distance of the
+/// apple that it would see (the hand's reach round the grasp), and takes the best it may go to:
+/// one look a draw, `hpirc.j` draws an apple.
+const MAP_VIEW_RADIUS_M: f64 = 0.15;
+
 /// Room kept between any link of S and any link of G (both as segments between joints), metres.
 const ARM_CLEARANCE_M: f64 = 0.15;
 
@@ -241,7 +246,7 @@ pub(super) fn park_for_drive(world: &mut World) {
 
 /// Picks the next apple to connect to C, if S is to connect any.
 fn watch(world: &mut World) {
-    if !world.resource::<SimSettings>().strategy.runs_hpirc() {
+    if !world.resource::<SimSettings>().strategy.searches() {
         return;
     }
     let Some(target) = unconnected_apples(world).first().copied() else { return };
@@ -283,6 +288,9 @@ fn position(world: &mut World) {
     let budget = world.resource::<CurrentScene>().0.spec.hpirc.j;
     if world.resource::<SearchArm>().candidates.is_empty() {
         if world.resource::<SearchArm>().draws >= budget {
+            if world.resource::<SimSettings>().strategy == Strategy::Map {
+                return finish_target(world, Some("every draw of the budget was taken"));
+            }
             let stage = world.resource::<SearchArm>().stage;
             return finish_target(world, Some(&format!("every pose of the budget was tried: {}", stage.describe())));
         }
@@ -321,8 +329,13 @@ fn position(world: &mut World) {
 fn arrived(world: &mut World, target: NodeIndex) {
     let shot = look(world, ArmRole::Search);
     search_saw(world, &shot);
+    if world.resource::<SimSettings>().strategy == Strategy::Map {
+        // The look went into the map; G plans in it next (EXTEND).
+        world.resource_mut::<SearchArm>().looks += 1;
+        return;
+    }
     let m = world.resource::<CurrentScene>().0.spec.hpirc.m as usize;
-    let (center, radius) = apple(world, target);
+    let (center, radius) = apple_estimate(world, target);
     let c = c_roots(world);
     let rule = world.resource::<CurrentScene>().0.spec.planning.leaves;
     let kept = std::mem::take(&mut world.resource_mut::<super::look::KeptFrames>().0);
@@ -357,7 +370,7 @@ fn arrived(world: &mut World, target: NodeIndex) {
 }
 
 /// The apple node's estimate: centre and radius.
-fn apple(world: &World, n: NodeIndex) -> (DVec3, f64) {
+pub(super) fn apple_estimate(world: &World, n: NodeIndex) -> (DVec3, f64) {
     let node = world.resource::<Graph>().node(n);
     match node.kind {
         NodeKind::Apple { radius, .. } => (node.position, radius),
@@ -391,19 +404,33 @@ fn draw(world: &mut World, target: NodeIndex) -> Vec<DAffine3> {
     let spec = scene.spec.arms.iter().find(|a| a.role == ArmRole::Search).expect("both arms");
     let intrinsics = Intrinsics::from_spec(&spec.camera);
     let (min_range, max_range) = (spec.camera.min_range_m, spec.camera.max_range_m);
-    let (center, _) = apple(world, target);
+    let (center, _) = apple_estimate(world, target);
     let current = arm(world, ArmRole::Search).world_from_camera;
     let n = scene.spec.hpirc.pose_samples as usize;
     let mut rng = world.resource_mut::<SearchArm>().rng.take().expect("seeded at startup");
     let poses = perturbed_poses(&current, center, n, PERTURB_REACH_M, PERTURB_TILT_RAD, &mut rng);
     world.resource_mut::<SearchArm>().rng = Some(rng);
     let nodes: Vec<DVec3> = world.resource::<Graph>().nodes().map(|(_, n)| n.position).collect();
-    let ranked = rank_poses(poses, center, &nodes, |pose| CameraModel { world_from_camera: pose, intrinsics, min_range, max_range });
+    let model = |pose| CameraModel { world_from_camera: pose, intrinsics, min_range, max_range };
+    let mut ranked = rank_poses(poses, center, &nodes, model);
+    let map_views = world.resource::<SimSettings>().strategy == Strategy::Map;
+    if map_views {
+        // The map's next best view: the most unknown space round the apple in sight.
+        let leaves_yield = scene.spec.planning.leaves == crate::scene::LeafRule::Soft;
+        let map = &world.resource::<super::map::MapRun>().map;
+        let score = |pose: &DAffine3| {
+            let camera = model(*pose);
+            crate::planning::occupancy::unknown_in_view(map, center, MAP_VIEW_RADIUS_M, pose.translation, leaves_yield, |p| check_projection(p, &camera))
+        };
+        let mut scored: Vec<(usize, (DAffine3, usize))> = ranked.into_iter().map(|r| (score(&r.0), r)).collect();
+        scored.sort_by_key(|(unknown, _)| std::cmp::Reverse(*unknown));
+        ranked = scored.into_iter().map(|(_, r)| r).collect();
+    }
     let projecting = ranked.len();
     let mut refused = std::collections::BTreeMap::new();
     let mut out = Vec::new();
     for (pose, _) in ranked {
-        if out.len() == LOOKS_PER_DRAW {
+        if out.len() == if map_views { 1 } else { LOOKS_PER_DRAW } {
             break;
         }
         match search_pose_allowed(world, &pose) {
@@ -684,7 +711,7 @@ enum Grown {
 fn grow_once(world: &mut World, target: NodeIndex, shot: &Capture) -> Grown {
     let started = thread_cpu_seconds();
     let scene = world.resource::<CurrentScene>().0.clone();
-    let (center, radius) = apple(world, target);
+    let (center, radius) = apple_estimate(world, target);
     let ArmFacts { grasp_shell: shell, grasp_hand: hand_balls, .. } = arm_facts(world);
     let roots = c_roots(world);
     let known_goal = world.resource::<SearchArm>().search.goal;
@@ -1024,6 +1051,19 @@ fn finish_target(world: &mut World, failure: Option<&str>) {
         let s = world.resource::<SearchArm>();
         Attempt { node: target.index(), found: joined, views: s.search.views, looks: s.looks, goals: s.goals_taken, iterations: s.search.iterations, planning_time_ms: s.cpu_s * 1e3 }
     };
+    if world.resource::<SimSettings>().strategy == Strategy::Map {
+        if let Some(failure) = failure {
+            let looks = attempt.looks;
+            let planned = match world.resource::<Graph>().node(target).apple.as_ref().and_then(|r| r.blocked.clone()) {
+                Some(NodeOutcome::Unreachable { reason } | NodeOutcome::NoCertifiedApproach { reason }) => reason,
+                _ => "G never planned for it in the map".to_owned(),
+            };
+            let outcome = NodeOutcome::NoCertifiedApproach { reason: format!("{failure}, after {looks} looks of S into the map: {planned}") };
+            world.resource_mut::<Graph>().finish_apple(target, outcome.clone());
+            log(world, Event::Outcome { node: target.index(), outcome });
+        }
+        return set(world, SearchState::Watch);
+    }
     if let Some(reason) = failure.filter(|_| !joined) {
         // A red apple keeps why G's own images gave it no approach.
         let blocked = world.resource::<Graph>().node(target).apple.as_ref().and_then(|r| r.blocked.clone());

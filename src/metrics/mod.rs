@@ -206,18 +206,20 @@ pub struct WallSplit {
     pub physics: f64,
     #[serde(default)]
     pub leaves: f64,
+    #[serde(default)]
+    pub mapping: f64,
     pub other: f64,
 }
 
 impl WallSplit {
     pub fn new(wall: f64, split: &crate::sim::TimeSplit, planning: f64) -> Self {
-        let known = split.ray_casting_s + split.detection_s + planning + split.physics_s + split.leaves_s;
-        WallSplit { ray_casting: split.ray_casting_s, detection: split.detection_s, planning, physics: split.physics_s, leaves: split.leaves_s, other: (wall - known).max(0.0) }
+        let known = split.ray_casting_s + split.detection_s + planning + split.physics_s + split.leaves_s + split.mapping_s;
+        WallSplit { ray_casting: split.ray_casting_s, detection: split.detection_s, planning, physics: split.physics_s, leaves: split.leaves_s, mapping: split.mapping_s, other: (wall - known).max(0.0) }
     }
 
     /// The parts, named, in order.
-    pub fn parts(&self) -> [(&'static str, f64); 6] {
-        [("ray casting", self.ray_casting), ("detection", self.detection), ("planning (HPIRC)", self.planning), ("physics", self.physics), ("leaves", self.leaves), ("other", self.other)]
+    pub fn parts(&self) -> [(&'static str, f64); 7] {
+        [("ray casting", self.ray_casting), ("detection", self.detection), ("planning", self.planning), ("physics", self.physics), ("leaves", self.leaves), ("mapping", self.mapping), ("other", self.other)]
     }
 }
 

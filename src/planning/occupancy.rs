@@ -13,7 +13,7 @@
 //! it, proves nothing and carves nothing; sky carves up to the insertion's range limit. An
 //! occupied cell remembers the class of the pixel that last hit it.
 
-use std::collections::HashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use glam::{DAffine3, DVec3, IVec3};
 
@@ -62,12 +62,12 @@ pub struct Insertion {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OccupancyMap {
     resolution: f64,
-    cells: HashMap<IVec3, Cell>,
+    cells: FxHashMap<IVec3, Cell>,
 }
 
 impl OccupancyMap {
     pub fn new(resolution: f64) -> Self {
-        OccupancyMap { resolution, cells: HashMap::new() }
+        OccupancyMap { resolution, cells: FxHashMap::default() }
     }
 
     pub fn resolution(&self) -> f64 {
@@ -109,8 +109,8 @@ impl OccupancyMap {
 
     /// One frame's rays from `origin`: each cell updated once, a hit winning over a miss.
     pub fn insert_rays(&mut self, origin: DVec3, rays: &[MapRay]) {
-        let mut hits: HashMap<IVec3, PixelClass> = HashMap::new();
-        let mut misses: std::collections::HashSet<IVec3> = std::collections::HashSet::new();
+        let mut hits: FxHashMap<IVec3, PixelClass> = FxHashMap::default();
+        let mut misses: FxHashSet<IVec3> = FxHashSet::default();
         for ray in rays {
             let end_key = self.key(ray.end);
             traverse(origin, ray.end, self.resolution, |key| {
@@ -142,6 +142,96 @@ impl OccupancyMap {
         let rays = frame_rays(intrinsics, world_from_camera, depth, readings, classes, insertion);
         self.insert_rays(world_from_camera.translation, &rays);
     }
+}
+
+/// How a planner reads the map: which cells a ball may overlap. MoveIt's planning scene checks
+/// a robot against the occupied cells of its OctoMap only, so unknown space is free to it;
+/// here that holds for the links behind the hand, while the hand, which goes into the canopy,
+/// needs every cell it overlaps seen free.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapPolicy {
+    /// Unknown cells block (for the hand) or not (for the arm behind it).
+    pub unknown_blocks: bool,
+    /// Cells whose last hit was a leaf do not block (soft leaves).
+    pub leaves_yield: bool,
+}
+
+/// A planner's free space in the map: a ball is free when every cell it overlaps is free under
+/// `policy`. A cell that overlaps `own_apple` (the target's detected sphere, grown by the
+/// detection's error) and is unknown or last hit an apple does not block its grasp: the
+/// apple's own surface and what it hides, as its own pixels are to the image check; a cell
+/// there whose last hit was wood still blocks.
+#[derive(Clone, Copy, Debug)]
+pub struct MapSpace<'a> {
+    pub map: &'a OccupancyMap,
+    pub policy: MapPolicy,
+    pub own_apple: Option<(DVec3, f64)>,
+}
+
+impl MapSpace<'_> {
+    /// The first cell the ball overlaps that blocks it, with its state.
+    pub fn blocking(&self, center: DVec3, radius: f64) -> Option<(IVec3, CellState)> {
+        let res = self.map.resolution;
+        let (lo, hi) = (self.map.key(center - DVec3::splat(radius)), self.map.key(center + DVec3::splat(radius)));
+        for x in lo.x..=hi.x {
+            for y in lo.y..=hi.y {
+                for z in lo.z..=hi.z {
+                    let key = IVec3::new(x, y, z);
+                    let min = key.as_dvec3() * res;
+                    // The cell's nearest point to the ball's centre.
+                    if (center.clamp(min, min + DVec3::splat(res)) - center).length() > radius {
+                        continue;
+                    }
+                    let state = self.map.state(key);
+                    let blocks = match state {
+                        CellState::Free => false,
+                        CellState::Unknown => self.policy.unknown_blocks,
+                        CellState::Occupied(PixelClass::Leaf) => !self.policy.leaves_yield,
+                        CellState::Occupied(_) => true,
+                    };
+                    let own = matches!(state, CellState::Unknown | CellState::Occupied(PixelClass::Apple))
+                        && self.own_apple.is_some_and(|(c, r)| (c.clamp(min, min + DVec3::splat(res)) - c).length() <= r);
+                    if blocks && !own {
+                        return Some((key, state));
+                    }
+                }
+            }
+        }
+        None
+    }
+}
+
+impl crate::planning::hpirc::BallFree for MapSpace<'_> {
+    fn ball_free(&self, center: DVec3, radius: f64) -> bool {
+        self.blocking(center, radius).is_none()
+    }
+}
+
+/// A next-best-view score: how many unknown cells within `radius` of `target` a camera at
+/// `camera` would see, each cell counted when `in_view` holds its centre (in the camera's range
+/// and image) and the way from the camera to it crosses no occupied cell (leaves aside when
+/// they yield, as the planner takes them). What lies behind an unknown cell is not known to be
+/// hidden, so it counts too.
+pub fn unknown_in_view(map: &OccupancyMap, target: DVec3, radius: f64, camera: DVec3, leaves_yield: bool, in_view: impl Fn(DVec3) -> bool) -> usize {
+    let (lo, hi) = (map.key(target - DVec3::splat(radius)), map.key(target + DVec3::splat(radius)));
+    let mut count = 0;
+    for x in lo.x..=hi.x {
+        for y in lo.y..=hi.y {
+            for z in lo.z..=hi.z {
+                let key = IVec3::new(x, y, z);
+                let center = map.center(key);
+                if center.distance(target) > radius || map.state(key) != CellState::Unknown || !in_view(center) {
+                    continue;
+                }
+                let mut hidden = false;
+                traverse(camera, center, map.resolution, |k| {
+                    hidden |= k != key && matches!(map.state(k), CellState::Occupied(class) if !(leaves_yield && class == PixelClass::Leaf));
+                });
+                count += !hidden as usize;
+            }
+        }
+    }
+    count
 }
 
 /// The rays [`OccupancyMap::insert_frame`] takes from a frame.
@@ -200,6 +290,8 @@ pub fn traverse(a: DVec3, b: DVec3, resolution: f64, mut visit: impl FnMut(IVec3
 
 #[cfg(test)]
 mod tests {
+    use std::collections::HashMap;
+
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -274,6 +366,88 @@ mod tests {
         }
         let readings = crate::sensing::classify::readings(&depth, &classes, 12, 10.0);
         (k, depth, readings, classes)
+    }
+
+    #[test]
+    fn a_ball_is_free_in_the_map_exactly_when_no_cell_it_overlaps_blocks() {
+        // A map with cells of every state; balls tested against every cell by sampling points.
+        let mut map = OccupancyMap::new(0.1);
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        for _ in 0..60 {
+            let key = IVec3::new(rng.random_range(-3..3), rng.random_range(-3..3), rng.random_range(-3..3));
+            let (log_odds, class) = match rng.random_range(0..3) {
+                0 => (LOG_ODDS_MISS, None),
+                1 => (LOG_ODDS_HIT, Some(PixelClass::Leaf)),
+                _ => (LOG_ODDS_HIT, Some(PixelClass::Wood)),
+            };
+            map.cells.insert(key, Cell { log_odds, class });
+        }
+        for policy in [MapPolicy { unknown_blocks: true, leaves_yield: true }, MapPolicy { unknown_blocks: false, leaves_yield: false }] {
+            let space = MapSpace { map: &map, policy, own_apple: None };
+            for _ in 0..300 {
+                let center = DVec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+                let radius = rng.random_range(0.01..0.15);
+                // Brute force: every cell of the region, by its box's distance to the centre.
+                let mut blocked = false;
+                for x in -6..6 {
+                    for y in -6..6 {
+                        for z in -6..6 {
+                            let key = IVec3::new(x, y, z);
+                            let min = key.as_dvec3() * 0.1;
+                            let d = (center.clamp(min, min + DVec3::splat(0.1)) - center).length();
+                            let blocks = match map.state(key) {
+                                CellState::Free => false,
+                                CellState::Unknown => policy.unknown_blocks,
+                                CellState::Occupied(PixelClass::Leaf) => !policy.leaves_yield,
+                                CellState::Occupied(_) => true,
+                            };
+                            blocked |= d <= radius && blocks;
+                        }
+                    }
+                }
+                assert_eq!(space.blocking(center, radius).is_some(), blocked, "{center} {radius} {policy:?}");
+            }
+        }
+        // The target apple's own cells (apple or unknown, overlapping its grown sphere) do not
+        // block its grasp; a wood cell there does, and so do apple cells beyond the sphere.
+        let mut one = OccupancyMap::new(0.1);
+        one.cells.insert(IVec3::ZERO, Cell { log_odds: LOG_ODDS_HIT, class: Some(PixelClass::Apple) });
+        one.cells.insert(IVec3::X, Cell { log_odds: LOG_ODDS_HIT, class: Some(PixelClass::Wood) });
+        let hand = MapPolicy { unknown_blocks: true, leaves_yield: true };
+        let apple = Some((DVec3::new(-0.02, 0.05, 0.05), 0.03));
+        let space = MapSpace { map: &one, policy: hand, own_apple: apple };
+        assert_eq!(space.blocking(DVec3::splat(0.05), 0.01), None, "the apple's own cell");
+        assert_eq!(space.blocking(DVec3::new(-0.05, 0.05, 0.05), 0.01), None, "the unknown cell it reaches into");
+        assert_eq!(space.blocking(DVec3::new(0.15, 0.05, 0.05), 0.01), Some((IVec3::X, CellState::Occupied(PixelClass::Wood))));
+        let elsewhere = MapSpace { own_apple: Some((DVec3::splat(-0.5), 0.03)), ..space };
+        assert_eq!(elsewhere.blocking(DVec3::splat(0.05), 0.01), Some((IVec3::ZERO, CellState::Occupied(PixelClass::Apple))));
+    }
+
+    #[test]
+    fn the_view_score_counts_unknown_cells_in_view_that_nothing_occupied_hides() {
+        // Round a target at the origin, cells of 0.1 m: a wall of occupied cells at x = 0.3
+        // hides the target from a camera at x = 1, not from one at x = −1.
+        let mut map = OccupancyMap::new(0.1);
+        for y in -3..3 {
+            for z in -3..3 {
+                map.cells.insert(IVec3::new(3, y, z), Cell { log_odds: LOG_ODDS_HIT, class: Some(PixelClass::Wood) });
+            }
+        }
+        let everywhere = |_: DVec3| true;
+        let open = unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(-1.0, 0.0, 0.0), true, everywhere);
+        // The cells whose centres lie within 0.15 m of the origin: the eight round it.
+        assert_eq!(open, 8);
+        assert_eq!(unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(1.0, 0.0, 0.0), true, everywhere), 0);
+        // A leaf wall hides nothing when leaves yield; known free cells never count.
+        for cell in map.cells.values_mut() {
+            cell.class = Some(PixelClass::Leaf);
+        }
+        assert_eq!(unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(1.0, 0.0, 0.0), true, everywhere), 8);
+        assert_eq!(unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(1.0, 0.0, 0.0), false, everywhere), 0);
+        map.cells.insert(IVec3::new(0, 0, 0), Cell { log_odds: LOG_ODDS_MISS, class: None });
+        assert_eq!(unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(-1.0, 0.0, 0.0), true, everywhere), 7);
+        // Out of the camera's view, nothing counts: of the four cells above z = 0, one is free.
+        assert_eq!(unknown_in_view(&map, DVec3::ZERO, 0.15, DVec3::new(-1.0, 0.0, 0.0), true, |p: DVec3| p.z > 0.0), 3);
     }
 
     #[test]
