@@ -428,6 +428,10 @@ pub fn report(world: &mut World, wall_time_s: f64) -> RunReport {
         unmatched_nodes,
         accounting_breaches: world.resource::<crate::audit::AppleAccounting>().breaches,
         accounting_first_breaches: world.resource::<crate::audit::AppleAccounting>().first.clone(),
+        memory_bytes: crate::metrics::MemoryBytes {
+            graph: world.resource::<crate::sim::Graph>().bytes(),
+            map: (settings.strategy == crate::sim::Strategy::Map).then(|| world.resource::<crate::fsm::MapRun>().map.bytes()),
+        },
         row: scene.spec.row.as_ref().map(|row| {
             let platform = world.resource::<crate::world::platform::Platform>();
             let picked_ticks: Vec<u64> = world.resource::<crate::world::Harvest>().picked.iter().map(|(_, t)| *t).filter(|t| *t <= status.end_tick).collect();

@@ -444,6 +444,9 @@ mod tests {
             path_vs_oracle: (strategy != "oracle").then_some(Spread { n: 4, median: Some(1.5), p95: Some(2.5) }),
             cycle_time_s: Spread { n: 4, median: Some(40.0), p95: Some(55.0) },
             wall_time_s_per_episode: 1.0,
+            graph_bytes: Spread::of(vec![]),
+            map_bytes: None,
+            wood_by_link: Default::default(),
         }
     }
 

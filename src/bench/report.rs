@@ -158,6 +158,7 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
         );
     }
     let _ = writeln!(md);
+    memory_table(&mut md, summaries);
     kinds_table(&mut md, summaries);
     whereabouts_table(&mut md, summaries);
     for (stem, title) in plots {
@@ -170,6 +171,27 @@ pub fn report(manifest: &Manifest, summaries: &[Summary], plots: &[(&str, &str)]
         let _ = writeln!(md, "| {} | {} | {} | {} |", p.robot, p.seconds, p.success, p.citation);
     }
     md
+}
+
+/// What each strategy's representation holds (medians over the episodes, at each episode's
+/// end), and which of G's links touched wood: the map baseline against the paper's graph.
+fn memory_table(md: &mut String, summaries: &[Summary]) {
+    let _ = writeln!(md, "## Memory and wood by link\n");
+    let _ = writeln!(md, "The planner's representation at the end of each episode: G's graph (its nodes and edges with the joint states and certificates they hold) and, for `map`, the occupancy map (2.5 cm cells, which only grow). Wood contacts are G's, by link, over all the episodes.\n");
+    let _ = writeln!(md, "| scene | strategy | graph kB, median | map kB, median | map / graph (medians) | G's wood contacts by link |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for s in summaries {
+        let kb = |b: Option<f64>| b.map_or_else(|| "—".to_owned(), |b| format!("{:.1}", b / 1024.0));
+        let graph = s.graph_bytes.median;
+        let map = s.map_bytes.as_ref().and_then(|m| m.median);
+        let ratio = match (map, graph) {
+            (Some(m), Some(g)) if g > 0.0 => format!("{:.0}×", m / g),
+            _ => "—".to_owned(),
+        };
+        let wood = if s.wood_by_link.is_empty() { "none".to_owned() } else { s.wood_by_link.iter().map(|(link, n)| format!("{link} {n}")).collect::<Vec<_>>().join(", ") };
+        let _ = writeln!(md, "| {} | {} | {} | {} | {} | {} |", s.scene_cell(), s.label(), kb(graph), kb(map), ratio, wood);
+    }
+    let _ = writeln!(md);
 }
 
 #[cfg(test)]

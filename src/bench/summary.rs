@@ -128,6 +128,15 @@ pub struct Row {
     /// HPIRC's CPU time per attempt, milliseconds, `;`-separated.
     pub planning_time_ms: String,
     pub accounting_breaches: u64,
+    /// G's graph at the end, bytes.
+    #[serde(default)]
+    pub graph_bytes: u64,
+    /// The occupancy map at the end (`map`), bytes.
+    #[serde(default)]
+    pub map_bytes: Option<u64>,
+    /// G's wood contacts by link, `link=n;...`.
+    #[serde(default)]
+    pub wood_links: String,
 }
 
 impl Row {
@@ -196,6 +205,9 @@ impl Row {
             wall_other_s: r.time_split_s.other,
             planning_time_ms: r.planning_time_ms.as_ref().map_or_else(String::new, |p| p.per_attempt.iter().map(|t| format!("{t:.3}")).collect::<Vec<_>>().join(";")),
             accounting_breaches: r.accounting_breaches,
+            graph_bytes: r.memory_bytes.graph as u64,
+            map_bytes: r.memory_bytes.map.map(|b| b as u64),
+            wood_links: r.contacts.wood_by_link.iter().map(|(link, n)| format!("{link}={n}")).collect::<Vec<_>>().join(";"),
         }
     }
 }
@@ -297,6 +309,12 @@ pub struct Summary {
     pub path_vs_oracle: Option<Spread>,
     pub cycle_time_s: Spread,
     pub wall_time_s_per_episode: f64,
+    /// G's graph at the end of an episode, bytes: median and p95 over the episodes.
+    pub graph_bytes: Spread,
+    /// The occupancy map at the end of an episode, bytes, where the strategy keeps one.
+    pub map_bytes: Option<Spread>,
+    /// G's wood contacts by link, over all the episodes.
+    pub wood_by_link: BTreeMap<String, u64>,
 }
 
 impl Summary {
@@ -359,6 +377,12 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
                 path_vs_oracle: ran_oracle.then(|| Spread::of(rows.iter().filter_map(|r| Some(per_apple(r)? / oracle.get(&(r.scene.as_str(), r.leaves.as_str(), r.seed))?)).collect())),
                 cycle_time_s: Spread::of(rows.iter().filter_map(|r| r.cycle_time_s).collect()),
                 wall_time_s_per_episode: mean(&|r| r.wall_time_s),
+                graph_bytes: Spread::of(rows.iter().map(|r| r.graph_bytes as f64).collect()),
+                map_bytes: rows.iter().all(|r| r.map_bytes.is_some()).then(|| Spread::of(rows.iter().filter_map(|r| r.map_bytes.map(|b| b as f64)).collect())),
+                wood_by_link: rows.iter().flat_map(|r| r.wood_links.split(';').filter_map(|kv| kv.split_once('='))).fold(BTreeMap::new(), |mut m, (link, n)| {
+                    *m.entry(link.to_owned()).or_default() += n.parse::<u64>().unwrap_or(0);
+                    m
+                }),
             }
         })
         .collect()

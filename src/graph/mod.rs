@@ -273,6 +273,32 @@ pub struct HarvestGraph {
 }
 
 impl HarvestGraph {
+    /// The memory the graph holds for planning, bytes: petgraph's node and edge slots (each
+    /// weight with its adjacency links) and what their evidence owns on the heap (joint states,
+    /// certificates, travelled joint paths). The report's text (outcome reasons, sightings'
+    /// camera names) is left out: it is bookkeeping, not the planner's representation.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let joints = |q: &[f64]| size_of_val(q);
+        let corridor = |c: &Corridor| joints(&c.start_joints) + joints(&c.end_joints) + c.certificate.camera.len() + size_of_val(c.certificate.also_grasp_frames.as_slice());
+        let node_slot = size_of::<Node>() + 2 * size_of::<petgraph::graph::EdgeIndex>();
+        let edge_slot = size_of::<Edge>() + 2 * (size_of::<petgraph::graph::EdgeIndex>() + size_of::<NodeIndex>());
+        let nodes: usize = self.graph.node_weights().map(|n| node_slot + if let NodeKind::Position { joints: Some(q) } = &n.kind { joints(q) } else { 0 }).sum();
+        let edges: usize = self
+            .graph
+            .edge_weights()
+            .map(|e| {
+                edge_slot
+                    + match &e.kind {
+                        EdgeKind::Connectivity(Provenance::Scan) | EdgeKind::Visibility { approach: None } => 0,
+                        EdgeKind::Connectivity(Provenance::Travelled { joints: path }) => path.iter().map(|q| size_of::<Vec<f64>>() + joints(q)).sum(),
+                        EdgeKind::Connectivity(Provenance::Certified { corridor: c }) | EdgeKind::Visibility { approach: Some(c) } => corridor(c),
+                    }
+            })
+            .sum();
+        nodes + edges
+    }
+
     pub fn node(&self, n: NodeIndex) -> &Node {
         &self.graph[n]
     }
@@ -575,6 +601,24 @@ mod tests {
             g.connect_positions(from, n, Provenance::Scan);
         }
         n
+    }
+
+    #[test]
+    fn the_graph_counts_its_slots_and_the_joint_states_its_evidence_holds() {
+        use std::mem::size_of;
+        let mut g = HarvestGraph::default();
+        assert_eq!(g.bytes(), 0);
+        let a = scan_node(&mut g, p(0.0, 0.0), None);
+        let b = scan_node(&mut g, p(1.0, 0.0), Some(a));
+        let node = size_of::<Node>() + 2 * size_of::<petgraph::graph::EdgeIndex>() + 6 * 8;
+        let edge = size_of::<Edge>() + 2 * (size_of::<petgraph::graph::EdgeIndex>() + size_of::<NodeIndex>());
+        // Two positions with six joints each, a scan edge each way.
+        assert_eq!(g.bytes(), 2 * node + 2 * edge);
+        // A travelled edge of three joint states to a node without joints, each way.
+        let c = g.add_position(p(2.0, 0.0), None);
+        g.connect_positions(b, c, Provenance::Travelled { joints: vec![vec![0.0; 6]; 3] });
+        let travelled = 3 * (size_of::<Vec<f64>>() + 6 * 8);
+        assert_eq!(g.bytes(), 2 * node + (node - 6 * 8) + 4 * edge + 2 * travelled);
     }
 
     #[test]

@@ -105,6 +105,10 @@ pub struct RunReport {
     /// one place, the bin's and the ground's apples the harvest's lists): 0 expected. The first
     /// few, with their ticks, in `accounting_first_breaches`.
     pub accounting_breaches: u64,
+    /// What the planner's representation held at the end of the episode, bytes: G's graph, and
+    /// with `--strategy map` the occupancy map (which only grows).
+    #[serde(default)]
+    pub memory_bytes: MemoryBytes,
     pub accounting_first_breaches: Vec<(u64, String)>,
     /// A row's episode, stop by stop and as a whole (none without a row).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -223,6 +227,14 @@ impl WallSplit {
     }
 }
 
+/// A representation's memory, bytes ([`HarvestGraph::bytes`](crate::graph::HarvestGraph::bytes),
+/// [`OccupancyMap::bytes`](crate::planning::occupancy::OccupancyMap::bytes)).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MemoryBytes {
+    pub graph: usize,
+    pub map: Option<usize>,
+}
+
 /// Contacts that began, counted by G's link, by what it touched (`wood`, `leaf`, `apple`, `bin`,
 /// `ground`, `other_arm`), and by what G was doing (the edge kind it travelled, or `reach`,
 /// `grasp`, `drop`).
@@ -234,6 +246,9 @@ pub struct ContactCounts {
     pub by_activity: BTreeMap<String, u32>,
     /// Contacts with wood, by activity.
     pub wood_by_activity: BTreeMap<String, u32>,
+    /// Contacts with wood, by link.
+    #[serde(default)]
+    pub wood_by_link: BTreeMap<String, u32>,
 }
 
 impl ContactCounts {
@@ -244,6 +259,7 @@ impl ContactCounts {
         *self.by_activity.entry(activity.to_owned()).or_default() += 1;
         if touched == "wood" {
             *self.wood_by_activity.entry(activity.to_owned()).or_default() += 1;
+            *self.wood_by_link.entry(link.to_owned()).or_default() += 1;
         }
     }
 }
@@ -388,6 +404,16 @@ impl fmt::Display for RunReport {
         if let (Some(attempts), Some(successes)) = (self.hpirc_attempts, self.hpirc_successes) {
             let ms = self.planning_time_ms.as_ref().map_or(0.0, |p| p.total);
             writeln!(f, "hpirc     {successes} of {attempts} apples outside C joined to it, {ms:.0} ms planning (CPU)")?;
+        }
+        if self.hpirc_attempts.is_none()
+            && let Some(p) = &self.planning_time_ms
+        {
+            writeln!(f, "planning  {} attempts, {:.0} ms (CPU)", p.per_attempt.len(), p.total)?;
+        }
+        let kb = |b: usize| b as f64 / 1024.0;
+        match self.memory_bytes.map {
+            Some(map) => writeln!(f, "memory    graph {:.1} kB, map {:.1} kB", kb(self.memory_bytes.graph), kb(map))?,
+            None => writeln!(f, "memory    graph {:.1} kB", kb(self.memory_bytes.graph))?,
         }
         writeln!(f, "contacts  {} of G ({} with wood)", self.contacts.total, or_dash(&self.collisions))?;
         let l = &self.leaf_pushes;
