@@ -180,7 +180,9 @@ fn colour(label: &str) -> RGBColor {
         "hpirc" => RGBColor(230, 120, 20),
         "hpirc-g-frames" => RGBColor(170, 40, 110),
         "grasp-only" => RGBColor(40, 100, 190),
-        _ => RGBColor(90, 160, 60),
+        "oracle" => RGBColor(90, 160, 60),
+        "map" => RGBColor(0, 150, 160),
+        _ => RGBColor(120, 120, 120),
     };
     let pale = |c: u8| if walls { ((c as u16 + 2 * 255) / 3) as u8 } else { c };
     RGBColor(pale(r), pale(g), pale(b))
@@ -417,6 +419,19 @@ fn bar_chart<DB: DrawingBackend>(
 mod tests {
     use super::super::summary::{Rate, Spread};
     use super::*;
+
+    #[test]
+    fn every_strategy_has_a_colour_of_its_own() {
+        let colours: Vec<(u8, u8, u8)> = crate::sim::Strategy::ALL
+            .iter()
+            .map(|s| {
+                let RGBColor(r, g, b) = colour(s.name());
+                (r, g, b)
+            })
+            .collect();
+        let distinct: std::collections::BTreeSet<_> = colours.iter().collect();
+        assert_eq!(distinct.len(), colours.len(), "{colours:?}");
+    }
 
     fn summary(strategy: &str, picked: u64, times: usize) -> Summary {
         Summary {
