@@ -8,12 +8,16 @@ use bevy::prelude::*;
 use glam::{DAffine3, DVec3};
 use rand_chacha::ChaCha8Rng;
 
-use super::search::{arm_facts, c_roots, goals_for, path_joints, roots_g_can_turn_at, sampling_volume};
+use petgraph::graph::NodeIndex;
+
+use super::search::{arm_facts, c_roots, goals_for, join_path, path_joints, roots_g_can_turn_at, sampling_volume, thread_cpu_seconds};
+use super::{Harvester, log, tick};
+use crate::graph::{Certificate, NodeOutcome};
 use crate::planning::free_space::segment_points;
 use crate::planning::hpirc::{BallFree, Found, HandRotation, Search, TcpSpace, Volume};
 use crate::planning::rrt::Params;
 use crate::robot::Arm;
-use crate::sim::CurrentScene;
+use crate::sim::{Attempt, CurrentScene, Event, Graph};
 
 /// What a plan from C rests on.
 pub(super) struct Evidence<'a, H, A> {
@@ -90,4 +94,26 @@ pub(super) fn plan_from_c<H: BallFree + Copy, A: BallFree + Copy>(world: &mut Wo
     });
     let goals = tried.len() + found.is_ok() as usize;
     Planned { found, goals, iterations }
+}
+
+/// Joins `planned`'s path for apple `node` to C, its certificate naming `evidence` (and `frame`,
+/// the frames it rested on), or records why not (`no path {described} from C: ...`). Returns the
+/// attempt, its planning time counted from `started` (thread CPU seconds).
+pub(super) fn settle(world: &mut World, node: NodeIndex, planned: Planned, (evidence, frame): (&str, u64), described: &str, started: f64) -> Attempt {
+    let found = match planned.found {
+        Ok((found, joints, rotation)) => {
+            let certificate = Certificate { camera: evidence.to_owned(), frame, tick: tick(world), world_from_camera: DAffine3::IDENTITY, also_grasp_frames: Vec::new() };
+            join_path(world, node, &found, &joints, &rotation, |_| certificate.clone(), &[], evidence);
+            true
+        }
+        Err(why) => {
+            let reason = format!("no path {described} from C: {why}");
+            if let Some(record) = world.resource_mut::<Graph>().apple_record_mut(node) {
+                record.blocked = Some(NodeOutcome::NoCertifiedApproach { reason: reason.clone() });
+            }
+            log(world, Event::NoApproach { node: node.index(), from: world.resource::<Harvester>().grasp_node.map_or(0, |n| n.index()), reason });
+            false
+        }
+    };
+    Attempt { node: node.index(), found, views: 1, looks: 0, goals: planned.goals, iterations: planned.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 }
 }

@@ -11,20 +11,18 @@
 use std::sync::Arc;
 
 use bevy::prelude::*;
-use glam::DAffine3;
 use petgraph::graph::NodeIndex;
 use rand_chacha::ChaCha8Rng;
 
-use super::from_c::{Evidence, plan_from_c};
-use super::search::{apple_estimate, join_path, thread_cpu_seconds, unconnected_apples};
-use super::{Harvester, log, tick};
-use crate::graph::{Certificate, NodeOutcome};
+use super::from_c::{Evidence, plan_from_c, settle};
+use super::search::{apple_estimate, thread_cpu_seconds, unconnected_apples};
+use super::log;
 use crate::planning::occupancy::{Insertion, MapPolicy, MapSpace, OccupancyMap};
 use crate::robot::Arm;
 use crate::robot::kinematics::link_balls;
 use crate::scene::{ArmRole, LeafRule};
 use crate::sensing::Capture;
-use crate::sim::{Attempt, CurrentScene, Event, Graph, SimRng, SimSettings, Strategy};
+use crate::sim::{Attempt, CurrentScene, Event, SimRng, SimSettings, Strategy};
 
 pub(super) fn plugin(app: &mut App) {
     app.init_resource::<MapRun>();
@@ -131,22 +129,8 @@ fn connect(world: &mut World, map: &OccupancyMap, node: NodeIndex) -> bool {
     let planned = plan_from_c(world, (center, radius), &evidence, &mut rng);
     world.resource_mut::<MapRun>().rng = Some(rng);
     let frames = world.resource::<MapRun>().bytes.len() as u64;
-    let ok = match planned.found {
-        Ok((found, joints, rotation)) => {
-            let certificate = Certificate { camera: MAP_EVIDENCE.to_owned(), frame: frames, tick: tick(world), world_from_camera: DAffine3::IDENTITY, also_grasp_frames: Vec::new() };
-            join_path(world, node, &found, &joints, &rotation, |_| certificate.clone(), &[], "map");
-            true
-        }
-        Err(why) => {
-            let reason = format!("no path free in the map ({frames} frames) from C: {why}");
-            if let Some(record) = world.resource_mut::<Graph>().apple_record_mut(node) {
-                record.blocked = Some(NodeOutcome::NoCertifiedApproach { reason: reason.clone() });
-            }
-            log(world, Event::NoApproach { node: node.index(), from: world.resource::<Harvester>().grasp_node.map_or(0, |n| n.index()), reason });
-            false
-        }
-    };
-    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, goals: planned.goals, iterations: planned.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
+    let attempt = settle(world, node, planned, (MAP_EVIDENCE, frames), &format!("free in the map ({frames} frames)"), started);
+    let ok = attempt.found;
     log(world, Event::MapPlan { attempt: attempt.clone() });
     world.resource_mut::<MapRun>().attempts.push(attempt);
     ok

@@ -16,10 +16,9 @@ use glam::{DAffine3, DVec3};
 use petgraph::graph::NodeIndex;
 use rand_chacha::ChaCha8Rng;
 
-use super::from_c::{Evidence, plan_from_c};
-use super::search::{arm_facts, goals_for, join_path, thread_cpu_seconds};
-use super::{Harvester, log, tick};
-use crate::graph::{Certificate, NodeOutcome};
+use super::from_c::{Evidence, plan_from_c, settle};
+use super::search::{arm_facts, goals_for, thread_cpu_seconds};
+use super::log;
 use crate::planning::free_space::segment_points;
 use crate::planning::hpirc::{BallFree, HandRotation, TcpSpace, Volume};
 use crate::planning::oracle::TrueColliders;
@@ -161,22 +160,8 @@ fn connect(world: &mut World, truth: &TrueScene, node: NodeIndex, id: u32, cente
     let mut rng = world.resource_mut::<OracleRun>().rng.take().unwrap_or(stream);
     let planned = plan_from_c(world, (center, radius), &evidence, &mut rng);
     world.resource_mut::<OracleRun>().rng = Some(rng);
-    let ok = match planned.found {
-        Ok((found, joints, rotation)) => {
-            let certificate = Certificate { camera: ORACLE_EVIDENCE.to_owned(), frame: 0, tick: tick(world), world_from_camera: DAffine3::IDENTITY, also_grasp_frames: Vec::new() };
-            join_path(world, node, &found, &joints, &rotation, |_| certificate.clone(), &[], "oracle");
-            true
-        }
-        Err(why) => {
-            let reason = format!("no path free of the true colliders from C: {why}");
-            if let Some(record) = world.resource_mut::<Graph>().apple_record_mut(node) {
-                record.blocked = Some(NodeOutcome::NoCertifiedApproach { reason: reason.clone() });
-            }
-            log(world, Event::NoApproach { node: node.index(), from: world.resource::<Harvester>().grasp_node.map_or(0, |n| n.index()), reason });
-            false
-        }
-    };
-    let attempt = Attempt { node: node.index(), found: ok, views: 1, looks: 0, goals: planned.goals, iterations: planned.iterations, planning_time_ms: (thread_cpu_seconds() - started) * 1e3 };
+    let attempt = settle(world, node, planned, (ORACLE_EVIDENCE, 0), "free of the true colliders", started);
+    let ok = attempt.found;
     log(world, Event::Oracle { attempt: attempt.clone() });
     world.resource_mut::<OracleRun>().attempts.push(attempt);
     ok
